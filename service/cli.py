@@ -1,0 +1,69 @@
+"""The ``spader`` command line: one subcommand per process or tool of the cell."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Iterator
+from typing import TextIO
+
+from .planning import plan_json
+
+EXIT_OK = 0
+EXIT_INVALID_INPUT = 2
+
+
+def _requests(stream: TextIO) -> Iterator[str]:
+    """One JSON document (possibly spread over lines), else JSON Lines: one request per line."""
+    text = stream.read().strip()
+    if not text:
+        return
+    try:
+        json.loads(text)
+    except json.JSONDecodeError:
+        yield from (line for line in text.splitlines() if line.strip())
+    else:
+        yield text
+
+
+def run_plan(args: argparse.Namespace, stdin: TextIO, stdout: TextIO) -> int:
+    """``spader plan``: read requests on stdin, write one JSON response per request on stdout."""
+    status = EXIT_OK
+    source = open(args.input) if args.input else stdin  # noqa: SIM115 - closed below
+    try:
+        for text in _requests(source):
+            response, valid = plan_json(text)
+            if not valid:
+                status = EXIT_INVALID_INPUT
+            stdout.write(response.model_dump_json(exclude_none=False) + "\n")
+            stdout.flush()
+    finally:
+        if source is not stdin:
+            source.close()
+    return status
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``spader`` and its subcommands."""
+    parser = argparse.ArgumentParser(prog="spader", description="SPADER cell: safe robot motion next to a person")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser(
+        "plan",
+        help="plan trajectories: JSON request(s) on stdin, one JSON response per request on stdout",
+        description="Reads one JSON request or JSON Lines on stdin and writes one response line per request. "
+        "Exit status 2 if any request was invalid input, else 0.",
+    )
+    p.add_argument("--input", help="read requests from this file instead of stdin")
+    p.set_defaults(func=run_plan)
+    return parser
+
+
+def main(argv: list[str] | None = None, stdin: TextIO | None = None, stdout: TextIO | None = None) -> int:
+    """Entry point of the ``spader`` console script."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args, stdin or sys.stdin, stdout or sys.stdout))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

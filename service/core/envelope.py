@@ -1,0 +1,144 @@
+"""The human envelope: a head sphere and two arm capsules built from body keypoints.
+
+This module is the one source of truth for the default envelope model (the
+`spader plan` contract):
+
+* head: a sphere of radius ``HEAD_RADIUS`` around ``head``;
+* each arm: a capsule of radius ``ARM_RADIUS`` from the shoulder to the wrist, through
+  the elbow when the elbow is given (then two capsules);
+* an unmeasured shoulder is estimated as ``head + SHOULDER_DROP`` (0, 0, -0.25) m
+  ``± SHOULDER_HALF_WIDTH`` (0.18 m) along ``u``, the horizontal unit vector from the
+  right wrist to the left wrist (the y axis when the wrists coincide in x and y),
+  ``+`` for the left shoulder;
+* an optional per-keypoint standard deviation ``sigma`` [m] inflates that keypoint's
+  radius by ``SIGMA_FACTOR`` (3) sigma; a capsule between two keypoints takes the larger
+  inflation of its two ends, an estimated shoulder inherits the head's.
+
+The planned tool path keeps at least ``clearance`` [m] from the envelope surface.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import FloatArray, point_segment_distance, segment_segment_distance
+
+HEAD_RADIUS = 0.12  # head sphere radius [m]
+ARM_RADIUS = 0.06  # arm capsule radius [m]
+SHOULDER_DROP = np.array([0.0, 0.0, -0.25])  # estimated shoulder below the head [m]
+SHOULDER_HALF_WIDTH = 0.18  # estimated shoulder offset from the body axis [m]
+SIGMA_FACTOR = 3.0  # radius inflation per standard deviation of a keypoint [-]
+DEFAULT_CLEARANCE = 0.05  # tool radius plus margin [m]
+
+REQUIRED_KEYPOINTS = ("head", "left_wrist", "right_wrist")
+OPTIONAL_KEYPOINTS = ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow")
+KEYPOINTS = REQUIRED_KEYPOINTS + OPTIONAL_KEYPOINTS
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A union of capsules [m]: ``a``, ``b`` of shape (n, 3), ``radius`` of shape (n,).
+
+    ``names`` labels each capsule (``head``, ``left_upper_arm``...). An empty envelope
+    (nobody in the cell) has n = 0 and every distance is +inf.
+    """
+
+    a: FloatArray
+    b: FloatArray
+    radius: FloatArray
+    names: tuple[str, ...]
+
+    @staticmethod
+    def empty() -> Envelope:
+        """The envelope of an empty cell."""
+        z = np.zeros((0, 3))
+        return Envelope(z, z.copy(), np.zeros(0), ())
+
+    @property
+    def is_empty(self) -> bool:
+        """True when nobody is in the cell."""
+        return len(self.names) == 0
+
+    def distance(self, points: FloatArray) -> FloatArray:
+        """Distance [m] from points (..., 3) to the envelope surface; +inf for an empty cell."""
+        p = np.asarray(points, dtype=float)
+        if self.is_empty:
+            return np.full(p.shape[:-1], np.inf)
+        d = point_segment_distance(p[..., None, :], self.a, self.b) - self.radius
+        return np.asarray(d.min(axis=-1))
+
+    def segment_distance(self, p: FloatArray, q: FloatArray) -> FloatArray:
+        """Minimum distance [m] from segments p-q (..., 3) to the envelope surface."""
+        p = np.asarray(p, dtype=float)
+        q = np.asarray(q, dtype=float)
+        if self.is_empty:
+            return np.full(np.broadcast_shapes(p.shape, q.shape)[:-1], np.inf)
+        d = segment_segment_distance(p[..., None, :], q[..., None, :], self.a, self.b) - self.radius
+        return np.asarray(d.min(axis=-1))
+
+    def inflated(self, margin: float) -> Envelope:
+        """The same envelope with every radius grown by ``margin`` [m]."""
+        return Envelope(self.a, self.b, self.radius + margin, self.names)
+
+    def translated(self, offset: FloatArray) -> Envelope:
+        """The envelope moved by ``offset`` (3,) [m]."""
+        return Envelope(self.a + offset, self.b + offset, self.radius, self.names)
+
+
+def estimate_shoulders(head: FloatArray, left_wrist: FloatArray, right_wrist: FloatArray) -> tuple[
+    FloatArray, FloatArray
+]:
+    """Estimated (left, right) shoulders [m] from the head and the two wrists."""
+    u = np.array([left_wrist[0] - right_wrist[0], left_wrist[1] - right_wrist[1], 0.0])
+    n = float(np.linalg.norm(u))
+    u = u / n if n > 1e-9 else np.array([0.0, 1.0, 0.0])
+    base = head + SHOULDER_DROP
+    return base + SHOULDER_HALF_WIDTH * u, base - SHOULDER_HALF_WIDTH * u
+
+
+def build_envelope(
+    keypoints: Mapping[str, Sequence[float]] | None,
+    sigma: Mapping[str, float] | None = None,
+) -> Envelope:
+    """The default envelope from keypoints [m] and optional standard deviations [m].
+
+    ``keypoints`` maps names of ``KEYPOINTS`` to [x, y, z]; ``None`` means nobody is in
+    the cell. Raises ``ValueError`` naming the keypoint when a required one is missing.
+    """
+    if keypoints is None:
+        return Envelope.empty()
+    for name in REQUIRED_KEYPOINTS:
+        if keypoints.get(name) is None:
+            raise ValueError(f"human.{name}: required keypoint is missing")
+    kp = {k: np.asarray(v, dtype=float) for k, v in keypoints.items() if v is not None}
+    sig = dict(sigma or {})
+
+    def inflation(name: str) -> float:
+        return SIGMA_FACTOR * float(sig.get(name, 0.0))
+
+    est_left, est_right = estimate_shoulders(kp["head"], kp["left_wrist"], kp["right_wrist"])
+    a: list[FloatArray] = [kp["head"]]
+    b: list[FloatArray] = [kp["head"]]
+    radius = [HEAD_RADIUS + inflation("head")]
+    names = ["head"]
+    for side, est in (("left", est_left), ("right", est_right)):
+        shoulder_name = f"{side}_shoulder"
+        shoulder = kp.get(shoulder_name)
+        shoulder_infl = inflation(shoulder_name) if shoulder is not None else inflation("head")
+        if shoulder is None:
+            shoulder = est
+        chain = [(shoulder, shoulder_infl)]
+        elbow = kp.get(f"{side}_elbow")
+        if elbow is not None:
+            chain.append((elbow, inflation(f"{side}_elbow")))
+        chain.append((kp[f"{side}_wrist"], inflation(f"{side}_wrist")))
+        part_names = ["upper_arm", "forearm"] if len(chain) == 3 else ["arm"]
+        for (p, ip), (q, iq), part in zip(chain[:-1], chain[1:], part_names, strict=True):
+            a.append(p)
+            b.append(q)
+            radius.append(ARM_RADIUS + max(ip, iq))
+            names.append(f"{side}_{part}")
+    return Envelope(np.array(a), np.array(b), np.array(radius), tuple(names))

@@ -1,0 +1,222 @@
+"""The planner pipeline: ``plan(problem) -> PlanResult``, verified or failed with a reason.
+
+Strategies: ``direct`` (no waypoint), ``search`` (the exact lattice planner), ``mlp`` (a
+learned waypoint proposer, passed in by the caller) and ``auto``, which tries direct,
+then mlp when a proposer is given, then search. Every candidate goes through the same
+realisation: a quintic trajectory through its waypoints, pruning of waypoints that are
+not needed, least-squares shortening, and continuous verification. Only a verified
+trajectory is ever returned.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from .envelope import DEFAULT_CLEARANCE, Envelope
+from .geometry import FloatArray
+from .grid import DEFAULT_GRID, Grid
+from .search import search_path
+from .smoothing import SHORTENING_WEIGHTS, polyline_length, shorten
+from .trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP, Trajectory, via_points
+from .verify import Verification, verify
+
+CORNER_SPEEDS = (0.6, 0.0)  # corner-speed shares tried through waypoints, smooth first [-]
+STRATEGIES = ("auto", "direct", "search", "mlp")
+
+
+class PlanStatus(IntEnum):
+    """Stable outcome codes of ``plan`` (also the PLC fault codes of a planning failure)."""
+
+    OK = 0
+    INVALID_INPUT = 1
+    START_IN_ENVELOPE = 2
+    GOAL_IN_ENVELOPE = 3
+    NO_SAFE_PATH = 4
+    MODEL_UNAVAILABLE = 5
+
+
+@dataclass(frozen=True)
+class PlanProblem:
+    """A planning request in SI units: tool start and goal [m], the human, limits and clearance."""
+
+    start: FloatArray
+    goal: FloatArray
+    envelope: Envelope = field(default_factory=Envelope.empty)
+    clearance: float = DEFAULT_CLEARANCE  # [m]
+    max_speed: float = MAX_SPEED_CAP  # [m/s]
+    max_acceleration: float = DEFAULT_MAX_ACCELERATION  # [m/s^2]
+    grid: Grid = DEFAULT_GRID
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of ``plan``; ``trajectory`` is set only when ``status`` is OK (and it is verified)."""
+
+    status: PlanStatus
+    reason: str
+    planner: str  # "direct", "search", "mlp" or "none"
+    trajectory: Trajectory | None = None
+    waypoints: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))  # final waypoints [m]
+    proposed_waypoints: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))  # [m]
+    verification: Verification | None = None
+    path_length: float = float("nan")  # [m]
+    path_length_unoptimized: float = float("nan")  # [m]
+    timings_us: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when a verified trajectory was found."""
+        return self.status == PlanStatus.OK
+
+
+#: A learned proposer: ranked candidate waypoint sets (each (k, 3) [m]) for a problem.
+WaypointProposer = Callable[[PlanProblem], Iterable[FloatArray]]
+
+
+@dataclass(frozen=True)
+class Realised:
+    """A verified trajectory for one waypoint proposal, after pruning and shortening."""
+
+    trajectory: Trajectory
+    verification: Verification
+    waypoints: FloatArray
+    path_length: float
+    path_length_unoptimized: float
+
+
+class _Timer:
+    def __init__(self) -> None:
+        self.us: dict[str, float] = {}
+
+    def add(self, name: str, since: float) -> float:
+        now = time.perf_counter()
+        self.us[name] = self.us.get(name, 0.0) + (now - since) * 1e6
+        return now
+
+
+def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> tuple[
+    Trajectory, Verification
+]:
+    pts = np.vstack([problem.start, np.asarray(waypoints).reshape(-1, 3), problem.goal])
+    traj = via_points(pts, problem.max_speed, problem.max_acceleration, corner_speed)
+    ver = verify(
+        traj, problem.envelope, problem.clearance, problem.grid.box_lo, problem.grid.box_hi,
+        problem.max_speed, problem.max_acceleration, problem.start, problem.goal,
+    )
+    return traj, ver
+
+
+def realise(problem: PlanProblem, waypoints: FloatArray) -> Realised | None:
+    """The shortest verified trajectory through (a pruned, shortened version of) ``waypoints``, or None."""
+    wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+    base = None
+    corner = CORNER_SPEEDS[-1]
+    for corner in CORNER_SPEEDS:
+        traj, ver = _check(problem, wps, corner)
+        if ver.ok:
+            base = (traj, ver)
+            break
+    if base is None:
+        return None
+    best_traj, best_ver = base
+    unoptimized = best_traj.path_length()
+    # Prune: drop each waypoint whose removal still verifies (paper Fig. 15).
+    k = 0
+    while k < len(wps) and len(wps) > 0:
+        fewer = np.delete(wps, k, axis=0)
+        traj, ver = _check(problem, fewer, corner)
+        if ver.ok:
+            wps, best_traj, best_ver = fewer, traj, ver
+        else:
+            k += 1
+    best_len = best_traj.path_length()
+    best_wps = wps
+    # Least-squares shortening down the weight ladder while it still verifies.
+    for w in SHORTENING_WEIGHTS if len(wps) else ():
+        q = shorten(problem.start, wps, problem.goal, w)
+        traj, ver = _check(problem, q, corner)
+        if not ver.ok:
+            break
+        length = traj.path_length()
+        if length < best_len:
+            best_traj, best_ver, best_len, best_wps = traj, ver, length, q
+    return Realised(best_traj, best_ver, best_wps, best_len, unoptimized)
+
+
+def _failure(status: PlanStatus, reason: str, timer: _Timer, t_start: float) -> PlanResult:
+    timer.add("total", t_start)
+    return PlanResult(status, reason, "none", timings_us=timer.us)
+
+
+def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointProposer | None = None) -> PlanResult:
+    """Plan a verified trajectory for ``problem`` with ``strategy`` (see module docstring)."""
+    timer = _Timer()
+    t_start = t = time.perf_counter()
+    if strategy not in STRATEGIES:
+        return _failure(PlanStatus.INVALID_INPUT, f"planner: unknown strategy {strategy!r}", timer, t_start)
+    g = problem.grid
+    for name in ("start", "goal"):
+        p = getattr(problem, name)
+        if not (np.shape(p) == (3,) and np.all(np.isfinite(p)) and g.contains(p)):
+            return _failure(PlanStatus.INVALID_INPUT, f"{name}: outside the workspace box", timer, t_start)
+    if not 0 < problem.max_speed <= MAX_SPEED_CAP:
+        return _failure(PlanStatus.INVALID_INPUT, f"max_speed: must be in (0, {MAX_SPEED_CAP}] m/s", timer, t_start)
+    if not problem.max_acceleration > 0 or not problem.clearance >= 0:
+        return _failure(PlanStatus.INVALID_INPUT, "max_acceleration and clearance must be positive", timer, t_start)
+    env = problem.envelope
+    d_start = float(env.distance(problem.start))
+    d_goal = float(env.distance(problem.goal))
+    t = timer.add("check", t)
+    if d_start < problem.clearance:
+        return _failure(
+            PlanStatus.START_IN_ENVELOPE,
+            f"start is {d_start:.3f} m from the human envelope, under the clearance {problem.clearance:.3f} m",
+            timer, t_start,
+        )
+    if d_goal < problem.clearance:
+        return _failure(
+            PlanStatus.GOAL_IN_ENVELOPE,
+            f"goal is {d_goal:.3f} m from the human envelope, under the clearance {problem.clearance:.3f} m",
+            timer, t_start,
+        )
+    if strategy == "mlp" and proposer is None:
+        return _failure(PlanStatus.MODEL_UNAVAILABLE, "planner mlp: no waypoint model is loaded", timer, t_start)
+
+    def done(planner: str, r: Realised, proposed: FloatArray) -> PlanResult:
+        timer.add("total", t_start)
+        return PlanResult(
+            PlanStatus.OK, "ok", planner, r.trajectory, r.waypoints, proposed, r.verification,
+            r.path_length, r.path_length_unoptimized, timer.us,
+        )
+
+    empty = np.zeros((0, 3))
+    if strategy in ("auto", "direct"):
+        r = realise(problem, empty)
+        t = timer.add("direct", t)
+        if r is not None:
+            return done("direct", r, empty)
+        if strategy == "direct":
+            return _failure(PlanStatus.NO_SAFE_PATH, "direct path is not safe", timer, t_start)
+    if strategy in ("auto", "mlp") and proposer is not None:
+        for candidate in proposer(problem):
+            r = realise(problem, candidate)
+            if r is not None:
+                timer.add("mlp", t)
+                return done("mlp", r, np.asarray(candidate).reshape(-1, 3))
+        t = timer.add("mlp", t)
+        if strategy == "mlp":
+            return _failure(PlanStatus.NO_SAFE_PATH, "no waypoint proposal of the model verified", timer, t_start)
+    found = search_path(problem.start, problem.goal, env, problem.clearance, problem.grid)
+    t = timer.add("search", t)
+    if found.waypoints is None:
+        return _failure(PlanStatus.NO_SAFE_PATH, found.reason, timer, t_start)
+    r = realise(problem, found.waypoints)
+    t = timer.add("realise", t)
+    if r is None:
+        return _failure(PlanStatus.NO_SAFE_PATH, "searched path did not verify as a trajectory", timer, t_start)
+    return done("search", r, found.waypoints)

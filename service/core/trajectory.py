@@ -1,0 +1,248 @@
+"""Piecewise-quintic Cartesian trajectories of the tool and the time law that builds them.
+
+A ``Trajectory`` is a sequence of quintic segments (paper eq. 5) joined with equal
+position, velocity and acceleration (eq. 6). ``via_points`` builds one through start,
+waypoints and goal, at rest at both ends, so that the Cartesian speed stays at or under
+``max_speed`` [m/s] and the acceleration norm at or under ``max_acceleration`` [m/s^2]:
+
+* each edge of the polyline gets a ramp, an optional cruise at constant speed and a ramp,
+  each ramp a quintic whose velocity follows a smoothstep (peak acceleration
+  1.5 dv / T), so long moves cruise at the speed cap instead of the 1.875x slower
+  single rest-to-rest quintic;
+* at an interior waypoint the tool passes with a velocity along the bisector of the two
+  edges, slower the sharper the turn (``corner_speed=0`` stops at every waypoint, and the
+  path is then exactly the polyline);
+* a final uniform time scaling, measured on dense samples, makes the limits hold exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .geometry import FloatArray
+from .quintic import evaluate, quintic_coefficients
+
+MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
+DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
+RAMP_PEAK_FACTOR = 1.5  # peak acceleration of a smoothstep ramp = 1.5 dv / T [-]
+LIMIT_CHECK_PERIOD = 0.002  # sampling period of the limit measurement [s]
+STATIONARY_DURATION = 0.01  # duration of a move whose start is its goal [s]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Quintic segments [m, s]: segment i spans ``[t0[i], t0[i] + T[i]]`` with ``coeffs[i]`` (6, 3).
+
+    Coefficients are in local time (t - t0[i]). ``duration`` [s] is the sum of ``T``.
+    """
+
+    t0: FloatArray
+    T: FloatArray
+    coeffs: FloatArray
+
+    @property
+    def duration(self) -> float:
+        """Total duration [s]."""
+        return float(self.t0[-1] + self.T[-1])
+
+    @property
+    def start(self) -> FloatArray:
+        """Position [m] at t = 0."""
+        return np.asarray(self.coeffs[0, 0])
+
+    @property
+    def end(self) -> FloatArray:
+        """Position [m] at t = duration."""
+        return self.at_time(self.duration)[0]
+
+    def at_time(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Position [m], velocity [m/s], acceleration [m/s^2] at times ``t`` [s] (clamped to the span).
+
+        A scalar ``t`` gives arrays of shape (3,); an array of n times gives (n, 3).
+        """
+        tt = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        scalar = tt.ndim == 0
+        tt = np.atleast_1d(tt)
+        idx = np.clip(np.searchsorted(self.t0, tt, side="right") - 1, 0, len(self.T) - 1)
+        local = tt - self.t0[idx]
+        c = np.moveaxis(self.coeffs[idx], 1, 0)  # (6, n, 3)
+        p, v, a = evaluate(c, local)
+        if scalar:
+            return p[0], v[0], a[0]
+        return p, v, a
+
+    def sample_times(self, period: float) -> FloatArray:
+        """Times [s] every ``period`` from 0, with ``duration`` itself as the last time."""
+        n = int(np.floor(self.duration / period + 1e-9))
+        t = np.arange(n + 1) * period
+        if self.duration - t[-1] > 1e-9:
+            t = np.append(t, self.duration)
+        return t
+
+    def scaled(self, k: float) -> Trajectory:
+        """The same path run ``k`` times slower (k > 1) or faster (k < 1)."""
+        powers = k ** -np.arange(6.0)
+        return Trajectory(self.t0 * k, self.T * k, self.coeffs * powers[None, :, None])
+
+    def peaks(self, period: float = LIMIT_CHECK_PERIOD) -> tuple[float, float]:
+        """Peak speed [m/s] and peak acceleration norm [m/s^2], measured every ``period`` [s]."""
+        _, v, a = self.at_time(self.sample_times(period))
+        return float(np.linalg.norm(v, axis=1).max()), float(np.linalg.norm(a, axis=1).max())
+
+    def path_length(self, period: float = LIMIT_CHECK_PERIOD) -> float:
+        """Length [m] of the tool path, integrated from the speed every ``period`` [s]."""
+        t = self.sample_times(period)
+        _, v, _ = self.at_time(t)
+        s = np.linalg.norm(v, axis=1)
+        return float(np.sum(0.5 * (s[1:] + s[:-1]) * np.diff(t)))
+
+    def segments_table(self) -> list[dict[str, object]]:
+        """Segments as plain data: time span [s] and coefficients per axis (x, y, z)."""
+        return [
+            {
+                "t0": float(t0),
+                "t1": float(t0 + T),
+                "x": c[:, 0].tolist(),
+                "y": c[:, 1].tolist(),
+                "z": c[:, 2].tolist(),
+            }
+            for t0, T, c in zip(self.t0, self.T, self.coeffs, strict=True)
+        ]
+
+
+@dataclass(frozen=True)
+class _Knot:
+    p: FloatArray
+    v: FloatArray
+
+
+def _ramp_time(dv: float, max_acceleration: float) -> float:
+    return RAMP_PEAK_FACTOR * dv / max_acceleration
+
+
+def _edge_knots(p0, v0, p1, v1, s0, s1, e, length, vmax, amax) -> list[tuple[_Knot, float]]:
+    """Knots after p0 along one edge and the duration of the piece that reaches each."""
+    # Cruise speed: as fast as the cap allows while both ramps fit in the edge.
+    k = RAMP_PEAK_FACTOR / (2 * amax)  # ramp distance = k * |w^2 - u^2|
+    vc = min(vmax, np.sqrt(max((length / k + s0**2 + s1**2) / 2, 0.0)))
+    vc = max(vc, s0, s1)
+    d1 = k * (vc**2 - s0**2)
+    d2 = k * (vc**2 - s1**2)
+    t1 = _ramp_time(max(vc - s0, float(np.linalg.norm(vc * e - v0))), amax)
+    t2 = _ramp_time(max(vc - s1, float(np.linalg.norm(vc * e - v1))), amax)
+    cruise = length - d1 - d2
+    out: list[tuple[_Knot, float]] = []
+    if cruise > 1e-9 and vc > 1e-9:
+        out.append((_Knot(p0 + d1 * e, vc * e), t1))
+        out.append((_Knot(p1 - d2 * e, vc * e), cruise / vc))
+        out.append((_Knot(p1, v1), t2))
+    else:
+        # The two ramps meet: one piece from p0 to p1 taking both ramp times.
+        out.append((_Knot(p1, v1), max(t1 + t2, length / max(vc, 1e-9), 1e-6)))
+    return out
+
+
+def _corner_speeds(points: FloatArray, vmax: float, amax: float, corner_speed: float) -> list[float]:
+    """Speed [m/s] at each point: 0 at the ends, slower at sharper turns, reachable from both sides."""
+    n = len(points)
+    edges = np.diff(points, axis=0)
+    lengths = np.linalg.norm(edges, axis=1)
+    dirs = edges / lengths[:, None]
+    speeds = [0.0] * n
+    for i in range(1, n - 1):
+        cos_turn = float(np.clip(dirs[i - 1] @ dirs[i], -1.0, 1.0))
+        speeds[i] = corner_speed * vmax * max(0.0, (1.0 + cos_turn) / 2.0)
+    k = RAMP_PEAK_FACTOR / (2 * amax)
+    for i in range(1, n):  # forward: reachable from the previous point
+        speeds[i] = min(speeds[i], float(np.sqrt(speeds[i - 1] ** 2 + lengths[i - 1] / k)))
+    for i in range(n - 2, -1, -1):  # backward: can still slow down for the next point
+        speeds[i] = min(speeds[i], float(np.sqrt(speeds[i + 1] ** 2 + lengths[i] / k)))
+    return speeds
+
+
+def dedupe(points: ArrayLike, tol: float = 1e-9) -> FloatArray:
+    """The points [m] without consecutive duplicates (within ``tol`` [m]); the exact ends are kept."""
+    pts = np.asarray(points, dtype=float)
+    keep = [pts[0]]
+    for p in pts[1:]:
+        if np.linalg.norm(p - keep[-1]) > tol:
+            keep.append(p)
+    if len(keep) > 1:
+        keep[-1] = pts[-1]
+    else:
+        keep.append(pts[-1])
+    return np.array(keep)
+
+
+def from_knots(knots: Sequence[tuple[FloatArray, FloatArray, FloatArray]], durations: Sequence[float]) -> (
+    Trajectory
+):
+    """Trajectory through knots (p, v, a) [m, m/s, m/s^2] with the given piece durations [s]."""
+    if len(durations) != len(knots) - 1:
+        raise ValueError("durations: need one duration per piece between consecutive knots")
+    T = np.asarray(durations, dtype=float)
+    coeffs = np.stack(
+        [
+            quintic_coefficients(k0[0], k0[1], k0[2], k1[0], k1[1], k1[2], float(t))
+            for k0, k1, t in zip(knots[:-1], knots[1:], T, strict=True)
+        ]
+    )
+    t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
+    return Trajectory(t0, T, coeffs)
+
+
+def via_points(
+    points: ArrayLike,
+    max_speed: float = MAX_SPEED_CAP,
+    max_acceleration: float = DEFAULT_MAX_ACCELERATION,
+    corner_speed: float = 0.6,
+) -> Trajectory:
+    """Rest-to-rest trajectory through ``points`` (n >= 2, 3) [m] within the speed and acceleration limits.
+
+    ``corner_speed`` in [0, 1] is the share of ``max_speed`` kept through a straight-on
+    waypoint; 0 stops at every waypoint. Start and goal are always at rest (v = a = 0).
+    """
+    pts = dedupe(points)
+    zero = np.zeros(3)
+    if np.linalg.norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
+        # Start equals goal: one segment that stays put.
+        return from_knots([(pts[0], zero, zero), (pts[0], zero, zero)], [STATIONARY_DURATION])
+    if not 0.0 <= corner_speed <= 1.0:
+        raise ValueError(f"corner_speed: must be within [0, 1], got {corner_speed}")
+    edges = np.diff(pts, axis=0)
+    lengths = np.linalg.norm(edges, axis=1)
+    dirs = edges / lengths[:, None]
+    speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed)
+    vel = [zero]
+    for i in range(1, len(pts) - 1):
+        bis = dirs[i - 1] + dirs[i]
+        nb = float(np.linalg.norm(bis))
+        vel.append(speeds[i] * bis / nb if nb > 1e-9 else zero)
+    vel.append(zero)
+    knots: list[tuple[FloatArray, FloatArray, FloatArray]] = [(pts[0], zero, zero)]
+    durations: list[float] = []
+    for i in range(len(pts) - 1):
+        for knot, t in _edge_knots(
+            pts[i], vel[i], pts[i + 1], vel[i + 1], speeds[i], speeds[i + 1],
+            dirs[i], float(lengths[i]), max_speed, max_acceleration,
+        ):
+            knots.append((knot.p, knot.v, zero))
+            durations.append(t)
+    traj = from_knots(knots, durations)
+    return fit_limits(traj, max_speed, max_acceleration)
+
+
+def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> Trajectory:
+    """The trajectory uniformly time-scaled so its measured peaks meet the limits (slower or faster)."""
+    for _ in range(3):
+        vpk, apk = traj.peaks()
+        k = max(vpk / max_speed, np.sqrt(apk / max_acceleration))
+        if abs(k - 1.0) < 1e-4:
+            break
+        # A hair of margin so that the limit also holds between the measurement samples.
+        traj = traj.scaled(k * (1 + 2e-4))
+    return traj

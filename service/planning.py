@@ -1,0 +1,80 @@
+"""Adapter between the contract (``schema``) and the pure core (``core.pipeline``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from pydantic import ValidationError
+
+from .core.envelope import build_envelope
+from .core.pipeline import PlanProblem, PlanResult, PlanStatus, WaypointProposer, plan
+from .schema import PlanRequest, PlanResponse, Segment, describe_validation_error
+
+
+def problem_from_request(req: PlanRequest) -> PlanProblem:
+    """The core problem of a validated request."""
+    human = req.human
+    envelope = build_envelope(human.keypoints(), human.sigma) if human is not None else build_envelope(None)
+    return PlanProblem(
+        start=np.asarray(req.start, dtype=float),
+        goal=np.asarray(req.goal, dtype=float),
+        envelope=envelope,
+        clearance=req.clearance,
+        max_speed=req.max_speed,
+        max_acceleration=req.max_acceleration,
+    )
+
+
+def response_from_result(result: PlanResult, sample_period: float) -> PlanResponse:
+    """The contract's response for a core result, sampled every ``sample_period`` [s]."""
+    status = result.status.name.lower()
+    if not result.ok or result.trajectory is None:
+        return PlanResponse(ok=False, status=status, reason=result.reason, timings=result.timings_us)
+    traj = result.trajectory
+    t = traj.sample_times(sample_period)
+    p, v, a = traj.at_time(t)
+    samples = np.column_stack([t, p, v, a])
+    ver = result.verification
+    min_clearance = None if ver is None or not np.isfinite(ver.min_clearance) else ver.min_clearance
+    return PlanResponse(
+        ok=True,
+        status=status,
+        planner=result.planner,  # type: ignore[arg-type]
+        waypoints=[tuple(w) for w in result.waypoints.tolist()],
+        proposed_waypoints=[tuple(w) for w in result.proposed_waypoints.tolist()],
+        duration=traj.duration,
+        samples=samples.tolist(),
+        segments=[Segment(**s) for s in traj.segments_table()],  # type: ignore[arg-type]
+        min_clearance=min_clearance,
+        path_length=result.path_length,
+        path_length_unoptimized=result.path_length_unoptimized,
+        timings={k: round(v, 1) for k, v in result.timings_us.items()},
+    )
+
+
+def plan_request(req: PlanRequest, proposer: WaypointProposer | None = None) -> PlanResponse:
+    """Plan one validated request."""
+    return response_from_result(plan(problem_from_request(req), req.planner, proposer), req.sample_period)
+
+
+def invalid(error: str) -> PlanResponse:
+    """The response to a request that is not valid input."""
+    return PlanResponse(
+        ok=False, status=PlanStatus.INVALID_INPUT.name.lower(), reason="invalid input", error=error
+    )
+
+
+def plan_json(text: str, proposer: WaypointProposer | None = None) -> tuple[PlanResponse, bool]:
+    """Parse, validate and plan one JSON request; returns the response and whether the input was valid."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        return invalid(f"request: not valid JSON ({exc.msg} at column {exc.colno})"), False
+    if not isinstance(data, dict):
+        return invalid("request: must be a JSON object"), False
+    try:
+        req = PlanRequest.model_validate(data)
+    except ValidationError as exc:
+        return invalid(describe_validation_error(exc)), False
+    return plan_request(req, proposer), True

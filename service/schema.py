@@ -1,0 +1,108 @@
+"""The `spader plan` contract as pydantic v2 models, shared by the CLI and the HTTP API.
+
+SI units throughout: metres, seconds, the cell frame with z up.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .core.envelope import DEFAULT_CLEARANCE, KEYPOINTS
+from .core.grid import DEFAULT_GRID
+from .core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
+
+Vec3 = Annotated[tuple[float, float, float], Field(description="[x, y, z] in metres, cell frame, z up")]
+KeypointName = Literal[
+    "head", "left_wrist", "right_wrist", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow"
+]
+assert set(KeypointName.__args__) == set(KEYPOINTS)  # type: ignore[attr-defined]
+
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class Human(BaseModel):
+    """Keypoints of the operator [m]; head and wrists required, shoulders and elbows optional."""
+
+    model_config = _STRICT
+
+    head: Vec3
+    left_wrist: Vec3
+    right_wrist: Vec3
+    left_shoulder: Vec3 | None = None
+    right_shoulder: Vec3 | None = None
+    left_elbow: Vec3 | None = None
+    right_elbow: Vec3 | None = None
+    sigma: dict[KeypointName, Annotated[float, Field(ge=0.0, le=1.0)]] | None = Field(
+        default=None, description="standard deviation per keypoint [m]; inflates its radius by 3 sigma"
+    )
+
+    def keypoints(self) -> dict[str, tuple[float, float, float]]:
+        """The keypoints that are given, by name."""
+        return {k: v for k in KEYPOINTS if (v := getattr(self, k)) is not None}
+
+
+class PlanRequest(BaseModel):
+    """One planning request: move the tool from ``start`` to ``goal`` around ``human``."""
+
+    model_config = _STRICT
+
+    start: Vec3
+    goal: Vec3
+    human: Human | None = Field(default=None, description="absent or null: nobody in the cell")
+    max_speed: float = Field(default=MAX_SPEED_CAP, gt=0.0, le=MAX_SPEED_CAP, description="[m/s]")
+    max_acceleration: float = Field(default=DEFAULT_MAX_ACCELERATION, gt=0.0, le=10.0, description="[m/s^2]")
+    clearance: float = Field(default=DEFAULT_CLEARANCE, ge=0.0, le=0.5, description="[m]")
+    planner: Literal["auto", "direct", "search", "mlp"] = "auto"
+    sample_period: float = Field(default=0.004, ge=0.0005, le=0.1, description="[s]")
+
+    @field_validator("start", "goal")
+    @classmethod
+    def _inside_box(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        lo, hi = DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi
+        for axis, x, a, b in zip("xyz", v, lo, hi, strict=True):
+            if not a <= x <= b:
+                raise ValueError(f"{axis} = {x} m is outside the workspace box [{a:.3f}, {b:.3f}] m")
+        return v
+
+
+class Segment(BaseModel):
+    """One quintic segment: time span [s] and coefficients a0..a5 per axis (local time t - t0)."""
+
+    t0: float
+    t1: float
+    x: list[float]
+    y: list[float]
+    z: list[float]
+
+
+class PlanResponse(BaseModel):
+    """The answer to one request; ``error`` is set for invalid input, ``reason`` for any failure."""
+
+    ok: bool
+    status: str = Field(description="ok, invalid_input, start_in_envelope, goal_in_envelope, no_safe_path...")
+    reason: str | None = None
+    error: str | None = None
+    planner: Literal["direct", "search", "mlp", "none"] = "none"
+    waypoints: list[Vec3] = Field(default_factory=list, description="waypoints the trajectory passes [m]")
+    proposed_waypoints: list[Vec3] = Field(default_factory=list, description="before pruning and shortening [m]")
+    duration: float | None = Field(default=None, description="[s]")
+    samples: list[list[float]] = Field(default_factory=list, description="rows [t, x, y, z, vx, vy, vz, ax, ay, az]")
+    segments: list[Segment] = Field(default_factory=list)
+    min_clearance: float | None = Field(default=None, description="to the envelope surface [m]; null: nobody")
+    path_length: float | None = Field(default=None, description="[m]")
+    path_length_unoptimized: float | None = Field(default=None, description="before pruning and shortening [m]")
+    timings: dict[str, float] = Field(default_factory=dict, description="microseconds per stage")
+
+
+def describe_validation_error(exc: ValidationError) -> str:
+    """One line naming each offending field and its problem, e.g. ``start.0: Input should be a finite number``."""
+    parts = []
+    for err in exc.errors(include_url=False):
+        loc = ".".join(str(x) for x in err["loc"]) or "request"
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown field"
+        parts.append(f"{loc}: {msg}")
+    return "; ".join(parts)
