@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+CHECK_PLAN := ../shared/checks/check_plan.py
 
 .PHONY: install test bench lint check-plan clean
 
@@ -18,10 +19,11 @@ test: install
 	$(BIN)/ruff check service gateway models simulator tests bench
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
-	$(BIN)/python ../shared/checks/check_plan.py --cmd "$(BIN)/spader plan" 2>/dev/null || test ! -f ../shared/checks/check_plan.py
+	@if [ -f $(CHECK_PLAN) ]; then $(BIN)/python $(CHECK_PLAN) --cmd "$(BIN)/spader plan"; \
+	else echo "no $(CHECK_PLAN) beside this clone: public planning check skipped"; fi
 
 check-plan: install
-	$(BIN)/python ../shared/checks/check_plan.py --cmd "$(BIN)/spader plan"
+	$(BIN)/python $(CHECK_PLAN) --cmd "$(BIN)/spader plan"
 
 bench: install
 	$(BIN)/python -m bench.run --out docs/benchmarks.md

@@ -7,13 +7,24 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
 
 from .core.envelope import DEFAULT_CLEARANCE, KEYPOINTS
 from .core.grid import DEFAULT_GRID
 from .core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
 
-Vec3 = Annotated[tuple[float, float, float], Field(description="[x, y, z] in metres, cell frame, z up")]
+
+def _three_coordinates(v: object) -> object:
+    if isinstance(v, list | tuple) and len(v) != 3:
+        raise ValueError(f"expected [x, y, z], a list of 3 numbers, got {len(v)}")
+    return v
+
+
+Vec3 = Annotated[
+    tuple[float, float, float],
+    BeforeValidator(_three_coordinates),
+    Field(description="[x, y, z] in metres, cell frame, z up"),
+]
 KeypointName = Literal[
     "head", "left_wrist", "right_wrist", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow"
 ]

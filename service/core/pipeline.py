@@ -21,7 +21,7 @@ from .envelope import DEFAULT_CLEARANCE, Envelope
 from .geometry import FloatArray
 from .grid import DEFAULT_GRID, Grid
 from .search import search_path
-from .smoothing import SHORTENING_WEIGHTS, polyline_length, shorten
+from .smoothing import SHORTENING_WEIGHTS, shorten
 from .trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP, Trajectory, via_points
 from .verify import Verification, verify
 

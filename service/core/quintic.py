@@ -1,5 +1,4 @@
-"""Quintic polynomials of paper 3.2 and 4.4: six coefficients from position, velocity and
-acceleration at both ends of a segment.
+"""Quintic polynomials of paper 3.2 and 4.4, from position, velocity and acceleration at both ends.
 
 ``u(t) = a0 + a1 t + a2 t^2 + a3 t^3 + a4 t^4 + a5 t^5`` with t in [0, T] [s] local to the
 segment. Coefficients are arrays of shape (6, ...) so that one call serves all three axes.

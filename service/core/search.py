@@ -70,9 +70,9 @@ class SearchResult:
     reason: str
 
 
-def _required(d_a: FloatArray, d_b: FloatArray, clearance: float, margin: float) -> FloatArray:
+def _required(d_a: FloatArray | float, d_b: FloatArray | float, clearance: float, margin: float) -> FloatArray:
     """Clearance a segment must keep: clearance + margin, or less near an end that is itself closer."""
-    return np.maximum(clearance, np.minimum(clearance + margin, np.minimum(d_a, d_b)))
+    return np.asarray(np.maximum(clearance, np.minimum(clearance + margin, np.minimum(d_a, d_b))))
 
 
 def search_path(

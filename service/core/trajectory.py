@@ -24,13 +24,25 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .geometry import FloatArray
-from .quintic import evaluate, quintic_coefficients
+from .quintic import quintic_coefficients
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
 DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
 RAMP_PEAK_FACTOR = 1.5  # peak acceleration of a smoothstep ramp = 1.5 dv / T [-]
 LIMIT_CHECK_PERIOD = 0.002  # sampling period of the limit measurement [s]
+_DERIV1 = np.arange(1.0, 6.0)  # d/dt t^i = i t^(i-1), i = 1..5
+_DERIV2 = np.array([2.0, 6.0, 12.0, 20.0])  # d2/dt2 t^i = i (i-1) t^(i-2), i = 2..5
 STATIONARY_DURATION = 0.01  # duration of a move whose start is its goal [s]
+
+
+def _powers(t: FloatArray) -> FloatArray:
+    """Columns t^0..t^5 of local times ``t`` (n,)."""
+    P = np.empty((len(t), 6))
+    P[:, 0] = 1.0
+    P[:, 1] = t
+    for i in range(2, 6):
+        np.multiply(P[:, i - 1], t, out=P[:, i])
+    return P
 
 
 @dataclass(frozen=True)
@@ -67,10 +79,25 @@ class Trajectory:
         tt = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         scalar = tt.ndim == 0
         tt = np.atleast_1d(tt)
-        idx = np.clip(np.searchsorted(self.t0, tt, side="right") - 1, 0, len(self.T) - 1)
-        local = tt - self.t0[idx]
-        c = np.moveaxis(self.coeffs[idx], 1, 0)  # (6, n, 3)
-        p, v, a = evaluate(c, local)
+        p = np.empty((len(tt), 3))
+        v = np.empty((len(tt), 3))
+        a = np.empty((len(tt), 3))
+        if np.all(tt[1:] >= tt[:-1]):
+            # Sorted times: each segment owns one contiguous block.
+            bounds = np.searchsorted(tt, self.t0[1:], side="left")
+            starts = np.concatenate([[0], bounds])
+            ends = np.concatenate([bounds, [len(tt)]])
+            blocks = [(k, slice(lo, hi)) for k, (lo, hi) in enumerate(zip(starts, ends, strict=True)) if hi > lo]
+        else:
+            idx = np.clip(np.searchsorted(self.t0, tt, side="right") - 1, 0, len(self.T) - 1)
+            blocks = [(k, np.flatnonzero(idx == k)) for k in np.unique(idx)]  # type: ignore[misc]
+        for k, rows in blocks:
+            local = tt[rows] - self.t0[k]
+            P = _powers(local)
+            c = self.coeffs[k]
+            p[rows] = P @ c
+            v[rows] = P[:, :5] @ (c[1:] * _DERIV1[:, None])
+            a[rows] = P[:, :4] @ (c[2:] * _DERIV2[:, None])
         if scalar:
             return p[0], v[0], a[0]
         return p, v, a
@@ -78,14 +105,14 @@ class Trajectory:
     def sample_times(self, period: float) -> FloatArray:
         """Times [s] every ``period`` from 0, with ``duration`` itself as the last time."""
         n = int(np.floor(self.duration / period + 1e-9))
-        t = np.arange(n + 1) * period
+        t = np.arange(n + 1, dtype=float) * period
         if self.duration - t[-1] > 1e-9:
             t = np.append(t, self.duration)
-        return t
+        return np.asarray(t, dtype=float)
 
     def scaled(self, k: float) -> Trajectory:
         """The same path run ``k`` times slower (k > 1) or faster (k < 1)."""
-        powers = k ** -np.arange(6.0)
+        powers = np.power(float(k), -np.arange(6.0))
         return Trajectory(self.t0 * k, self.T * k, self.coeffs * powers[None, :, None])
 
     def peaks(self, period: float = LIMIT_CHECK_PERIOD) -> tuple[float, float]:

@@ -1,0 +1,156 @@
+"""`make bench`: measure, side by side in one run, and write docs/benchmarks.md.
+
+Planning latency p50/p99 of the forced strategies on the public scenarios, and the capsule
+distance kernel against python-fcl called pair by pair on the same batch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from service.core.envelope import build_envelope
+from service.core.geometry import capsule_capsule_distance
+from service.core.pipeline import PlanProblem, plan
+
+SCENARIOS = Path(__file__).resolve().parents[1] / ".." / "shared" / "checks" / "plan_scenarios.jsonl"
+
+
+def machine() -> str:
+    cpu = "unknown cpu"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
+            f"{platform.system()} {platform.release()}")
+
+
+def load_scenarios(path: Path) -> list[dict]:
+    with path.open() as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def bench_planning(scenarios: list[dict], strategies: list[str], repeats: int) -> dict[str, dict]:
+    problems = [PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"])) for s in scenarios]
+    plan(problems[0], "search")  # warm the lattice cache and imports
+    out = {}
+    for strategy in strategies:
+        times, ok = [], 0
+        for _ in range(repeats):
+            for pr in tqdm(problems, desc=f"plan {strategy}", leave=False, disable=not sys.stderr.isatty()):
+                t0 = time.perf_counter()
+                r = plan(pr, strategy)
+                times.append(time.perf_counter() - t0)
+                ok += r.ok
+        t = np.array(times) * 1e3
+        out[strategy] = {"n": len(t), "ok": ok / repeats, "p50": float(np.percentile(t, 50)),
+                         "p99": float(np.percentile(t, 99)), "max": float(t.max())}
+    return out
+
+
+def bench_distance(n_pairs: int, seed: int = 0) -> dict[str, float]:
+    import fcl  # test-only oracle, installed with the dev extra
+
+    rng = np.random.default_rng(seed)
+    a1, b1, a2, b2 = (rng.uniform(0, 0.6, (n_pairs, 3)) for _ in range(4))
+    r1, r2 = rng.uniform(0.02, 0.12, (2, n_pairs))
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        ours = capsule_capsule_distance(a1, b1, r1, a2, b2, r2)
+        best = min(best, time.perf_counter() - t0)
+
+    def obj(a, b, r):
+        axis = b - a
+        length = float(np.linalg.norm(axis))
+        z = axis / length
+        helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+        x = np.cross(helper, z)
+        x /= np.linalg.norm(x)
+        rot = np.column_stack([x, np.cross(z, x), z])
+        return fcl.CollisionObject(fcl.Capsule(float(r), length), fcl.Transform(rot, (a + b) / 2))
+
+    objs = [(obj(a1[i], b1[i], r1[i]), obj(a2[i], b2[i], r2[i])) for i in range(n_pairs)]
+    t0 = time.perf_counter()
+    theirs = np.array([fcl.distance(o1, o2, fcl.DistanceRequest(), fcl.DistanceResult()) for o1, o2 in objs])
+    t_fcl = time.perf_counter() - t0
+    sep = ours > 1e-3
+    return {"n": n_pairs, "ours_s": best, "fcl_s": t_fcl, "ratio": t_fcl / best,
+            "max_abs_diff_m": float(np.abs(ours[sep] - theirs[sep]).max())}
+
+
+def write_report(path: Path, planning: dict, distance: dict, n_scen: int, repeats: int) -> str:
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Measured by `make bench` (`.venv/bin/python -m bench.run`) on {time.strftime('%Y-%m-%d')}.",
+        f"Machine: {machine()}.",
+        "Absolute times drift on these shared machines; compare medians and ratios within one run.",
+        "",
+        "## Planning latency (in process, verification included)",
+        "",
+        f"{n_scen} public scenarios (`../shared/checks/plan_scenarios.jsonl`), each planned {repeats}x per "
+        "strategy with the strategy forced. `ok` is the share planned and verified.",
+        "",
+        "| strategy | plans | ok | p50 [ms] | p99 [ms] | max [ms] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, r in planning.items():
+        lines.append(f"| {name} | {r['n']} | {r['ok'] / n_scen:.1%} | {r['p50']:.2f} | {r['p99']:.2f} | "
+                     f"{r['max']:.2f} |")
+    goal = "met" if planning.get("search", {}).get("p99", 1e9) < 50 else "NOT met"
+    lines += [
+        "",
+        f"Goal: search-planned p99 under 50 ms: **{goal}**.",
+        "",
+        "## Capsule distance kernel against python-fcl",
+        "",
+        f"{distance['n']} random capsule pairs in the cell; ours is one vectorised numpy call over the batch "
+        "(best of 5), python-fcl is `fcl.distance` called pair by pair on prebuilt objects.",
+        "",
+        "| kernel | total [ms] | pairs/s |",
+        "|---|---:|---:|",
+        f"| service.core.geometry (batch) | {distance['ours_s'] * 1e3:.2f} | {distance['n'] / distance['ours_s']:,.0f} |",
+        f"| python-fcl (pair by pair) | {distance['fcl_s'] * 1e3:.2f} | {distance['n'] / distance['fcl_s']:,.0f} |",
+        "",
+        f"Ratio: ours is **{distance['ratio']:.1f}x** python-fcl (goal: at least 10x); largest difference on "
+        f"separated pairs {distance['max_abs_diff_m']:.2e} m.",
+        "",
+    ]
+    text = "\n".join(lines)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("docs/benchmarks.md"))
+    ap.add_argument("--scenarios", type=Path, default=SCENARIOS)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--pairs", type=int, default=20000)
+    a = ap.parse_args(argv)
+    if not a.scenarios.exists():
+        print(f"scenario file {a.scenarios} not found", file=sys.stderr)
+        return 1
+    scen = load_scenarios(a.scenarios)
+    planning = bench_planning(scen, ["direct", "search", "auto"], a.repeats)
+    distance = bench_distance(a.pairs)
+    print(write_report(a.out, planning, distance, len(scen), a.repeats))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,13 @@
+import subprocess
+import sys
+
+
+def test_core_imports_no_io_frameworks():
+    """The planning core imports numpy and scipy, never a framework that does I/O."""
+    code = (
+        "import sys, service.core.pipeline, service.core.grid, service.core.search;"
+        "bad = {'asyncio', 'fastapi', 'pymodbus', 'pybullet', 'onnxruntime', 'uvicorn', 'pydantic', 'httpx', 'torch'};"
+        "print(sorted(bad & set(sys.modules)))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

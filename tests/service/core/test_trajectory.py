@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from service.core.trajectory import MAX_SPEED_CAP, via_points
+
+coord = st.floats(0.05, 0.55)
+pt = st.tuples(coord, coord, coord)
+
+
+def _continuity(traj):
+    """Largest jump of p, v, a across the segment junctions."""
+    jumps = [0.0]
+    for k in range(1, len(traj.T)):
+        t = traj.t0[k]
+        left = [x[0] for x in _eval_segment(traj, k - 1, traj.T[k - 1])]
+        right = [x[0] for x in _eval_segment(traj, k, 0.0)]
+        jumps.append(max(float(np.abs(lv - rv).max()) for lv, rv in zip(left, right, strict=True)))
+        assert t == pytest.approx(traj.t0[k - 1] + traj.T[k - 1])
+    return max(jumps)
+
+
+def _eval_segment(traj, k, local):
+    from service.core.quintic import evaluate
+
+    return evaluate(traj.coeffs[k], np.array([local]))
+
+
+@given(st.lists(pt, min_size=2, max_size=6), st.floats(0.05, 0.25), st.floats(0.1, 2.0), st.sampled_from([0.0, 0.6]))
+def test_via_points_invariants(points, vmax, amax, corner):
+    pts = np.array(points)
+    traj = via_points(pts, vmax, amax, corner)
+    p, v, a = traj.at_time(np.array([0.0, traj.duration]))
+    np.testing.assert_allclose(p[0], pts[0], atol=1e-9)
+    np.testing.assert_allclose(p[1], pts[-1], atol=1e-9)
+    np.testing.assert_allclose(v, 0.0, atol=1e-9)
+    np.testing.assert_allclose(a, 0.0, atol=1e-8)
+    vpk, apk = traj.peaks(0.001)
+    assert vpk <= vmax * 1.001
+    assert apk <= amax * 1.001
+    assert _continuity(traj) < 1e-7
+    assert np.all(np.isfinite(traj.coeffs))
+
+
+def test_stopping_at_waypoints_follows_the_polyline_exactly():
+    pts = np.array([[0.1, 0.1, 0.1], [0.5, 0.1, 0.1], [0.5, 0.5, 0.1]])
+    traj = via_points(pts, corner_speed=0.0)
+    p, _, _ = traj.at_time(traj.sample_times(0.01))
+    on_first = np.abs(p[:, 1] - 0.1) < 1e-9
+    on_second = np.abs(p[:, 0] - 0.5) < 1e-9
+    assert np.all(on_first | on_second)
+    assert traj.path_length() == pytest.approx(0.8, rel=1e-4)
+
+
+def test_long_move_cruises_at_the_cap():
+    traj = via_points([[0.05, 0.05, 0.05], [0.55, 0.55, 0.55]])
+    L = np.sqrt(3) * 0.5
+    vpk, _ = traj.peaks()
+    assert vpk == pytest.approx(MAX_SPEED_CAP, rel=1e-3)
+    # ramp up and down cost 0.75 s over L / v: far from the 1.875x of a single quintic
+    assert traj.duration < L / MAX_SPEED_CAP + 0.8
+    assert traj.duration < 1.875 * L / MAX_SPEED_CAP * 0.8
+
+
+def test_scaling_keeps_the_path_and_scales_time():
+    traj = via_points([[0.1, 0.1, 0.1], [0.3, 0.2, 0.4], [0.5, 0.5, 0.2]])
+    slow = traj.scaled(2.0)
+    assert slow.duration == pytest.approx(2 * traj.duration)
+    p1, v1, a1 = traj.at_time(0.3 * traj.duration)
+    p2, v2, a2 = slow.at_time(0.3 * slow.duration)
+    np.testing.assert_allclose(p1, p2, atol=1e-12)
+    np.testing.assert_allclose(v1, 2 * v2, atol=1e-12)
+    np.testing.assert_allclose(a1, 4 * a2, atol=1e-12)
+
+
+def test_start_equal_to_goal_stays_put():
+    traj = via_points([[0.2, 0.2, 0.2], [0.2, 0.2, 0.2]])
+    p, v, _ = traj.at_time(traj.sample_times(0.001))
+    np.testing.assert_allclose(p, 0.2)
+    np.testing.assert_allclose(v, 0.0)
+
+
+def test_segments_table_rebuilds_the_trajectory():
+    from service.core.quintic import evaluate
+
+    traj = via_points([[0.1, 0.1, 0.5], [0.5, 0.3, 0.3], [0.5, 0.4, 0.3]])
+    t = 0.77 * traj.duration
+    seg = next(s for s in traj.segments_table() if s["t0"] <= t <= s["t1"])
+    c = np.column_stack([seg["x"], seg["y"], seg["z"]])
+    p, _, _ = evaluate(c, np.array([t - seg["t0"]]))
+    np.testing.assert_allclose(p[0], traj.at_time(t)[0], atol=1e-12)

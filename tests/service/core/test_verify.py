@@ -1,0 +1,47 @@
+import numpy as np
+
+from service.core.envelope import Envelope, build_envelope
+from service.core.grid import DEFAULT_GRID
+from service.core.trajectory import via_points
+from service.core.verify import verify
+
+BOX = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
+
+
+def _verify(traj, env, clearance=0.05, vmax=0.25, amax=0.5):
+    return verify(traj, env, clearance, *BOX, vmax, amax)
+
+
+def test_clear_straight_move_verifies():
+    traj = via_points([[0.1, 0.1, 0.1], [0.5, 0.1, 0.1]])
+    env = build_envelope({"head": [0.3, 0.5, 0.6], "left_wrist": [0.5, 0.5, 0.3], "right_wrist": [0.1, 0.5, 0.3]})
+    v = _verify(traj, env)
+    assert v.ok, v.reason
+    assert v.clearance_bound <= v.min_clearance
+
+
+def test_a_path_through_the_arm_is_refused():
+    traj = via_points([[0.1, 0.3, 0.3], [0.5, 0.3, 0.3]])
+    env = build_envelope({"head": [0.3, 0.6, 0.6], "left_wrist": [0.3, 0.3, 0.35], "right_wrist": [0.1, 0.6, 0.3]})
+    v = _verify(traj, env)
+    assert not v.ok and "clearance" in v.reason
+
+
+def test_a_thin_obstacle_between_samples_is_caught():
+    # A wrist sphere grazing the path: any sampling coarser than the bound could miss it.
+    traj = via_points([[0.1, 0.3, 0.3], [0.5, 0.3, 0.3]])
+    centre = np.array([[0.3, 0.3, 0.3 + 0.06 + 0.0495]])
+    env = Envelope(centre, centre, np.array([0.06]), ("wrist",))
+    assert not _verify(traj, env).ok
+    v = _verify(traj, env, clearance=0.049)
+    assert v.ok and 0.049 <= v.clearance_bound <= v.min_clearance <= 0.0495 + 1e-6
+
+
+def test_limits_and_box_are_checked():
+    traj = via_points([[0.1, 0.1, 0.1], [0.5, 0.1, 0.1]], max_speed=0.25)
+    empty = build_envelope(None)
+    assert not _verify(traj, empty, vmax=0.2).ok
+    assert not _verify(traj, empty, amax=0.3).ok
+    outside = via_points([[0.1, 0.1, 0.1], [0.5, 0.1, 0.1]]).scaled(1.0)
+    v = verify(outside, empty, 0.05, np.array([0.2, 0.0, 0.0]), np.array([0.6, 0.6, 0.6]), 0.25, 0.5)
+    assert not v.ok and "box" in v.reason
