@@ -20,15 +20,28 @@ FloatArray = NDArray[np.float64]
 _EPS = 1e-12  # squared length below which a segment is treated as a point [m^2]
 
 
+def _components(*xs: ArrayLike) -> list[FloatArray]:
+    """Broadcast (..., 3) inputs together and return them component first, (3, ...)."""
+    arrs = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in xs))
+    return [np.moveaxis(x, -1, 0) for x in arrs]
+
+
+def _dot(u: FloatArray, v: FloatArray) -> FloatArray:
+    """Dot product of component-first vectors (3, ...): faster than einsum on (..., 3)."""
+    return np.asarray(u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+
+
 def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Distance [m] from points ``p`` (..., 3) to segments ``a``-``b`` (..., 3), broadcast."""
-    p, a, b = (np.asarray(x, dtype=float) for x in (p, a, b))
+    p, a, b = _components(p, a, b)
     ab = b - a
-    ab2 = np.einsum("...i,...i->...", ab, ab)
-    t = np.einsum("...i,...i->...", p - a, ab) / np.where(ab2 > _EPS, ab2, 1.0)
-    t = np.clip(np.where(ab2 > _EPS, t, 0.0), 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return np.asarray(np.linalg.norm(p - closest, axis=-1))
+    ap = p - a
+    ab2 = _dot(ab, ab)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(_dot(ap, ab) / ab2, 0.0, 1.0)
+    t = np.where(ab2 > _EPS, t, 0.0)
+    diff = ap - t * ab
+    return np.sqrt(_dot(diff, diff))
 
 
 def closest_points_segments(
@@ -40,43 +53,31 @@ def closest_points_segments(
     first segment is ``p1 + s (q1 - p1)``, on the second ``p2 + t (q2 - p2)``, with
     ``s, t`` in [0, 1], and ``d`` [m] is their distance.
     """
-    p1, q1, p2, q2 = (np.asarray(x, dtype=float) for x in (p1, q1, p2, q2))
+    p1, q1, p2, q2 = _components(p1, q1, p2, q2)
     d1 = q1 - p1
     d2 = q2 - p2
     r = p1 - p2
-    a = np.einsum("...i,...i->...", d1, d1)
-    e = np.einsum("...i,...i->...", d2, d2)
-    f = np.einsum("...i,...i->...", d2, r)
-    c = np.einsum("...i,...i->...", d1, r)
-    b = np.einsum("...i,...i->...", d1, d2)
-    shape = np.broadcast_shapes(a.shape, e.shape)
-    a, e, f, c, b = (np.broadcast_to(x, shape) for x in (a, e, f, c, b))
-
-    a_pt = a <= _EPS
-    e_pt = e <= _EPS
-    safe_a = np.where(a_pt, 1.0, a)
-    safe_e = np.where(e_pt, 1.0, e)
-    denom = a * e - b * b
-    # General case: s from the common perpendicular, clamped; parallel segments
-    # (denom ~ 0) take s = 0 and let the t-clamping below pick the closest pair.
-    parallel = denom <= _EPS * np.maximum(a * e, _EPS)
-    s = np.where(parallel, 0.0, (b * f - c * e) / np.where(parallel, 1.0, denom))
-    s = np.clip(s, 0.0, 1.0)
-    t = (b * s + f) / safe_e
-    # t outside [0, 1]: clamp it and recompute s for that end of the second segment.
-    t_lo = t < 0.0
-    t_hi = t > 1.0
-    s = np.where(t_lo, np.clip(-c / safe_a, 0.0, 1.0), s)
-    s = np.where(t_hi, np.clip((b - c) / safe_a, 0.0, 1.0), s)
-    t = np.clip(t, 0.0, 1.0)
-    # Degenerate segments (points).
-    s = np.where(a_pt, 0.0, s)
-    t = np.where(a_pt & ~e_pt, np.clip(f / safe_e, 0.0, 1.0), t)
-    s = np.where(e_pt & ~a_pt, np.clip(-c / safe_a, 0.0, 1.0), s)
-    t = np.where(e_pt, 0.0, t)
-    c1 = p1 + s[..., None] * d1
-    c2 = p2 + t[..., None] * d2
-    return s, t, np.asarray(np.linalg.norm(c1 - c2, axis=-1))
+    a = _dot(d1, d1)
+    e = _dot(d2, d2)
+    f = _dot(d2, r)
+    c = _dot(d1, r)
+    b = _dot(d1, d2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # General case: s from the common perpendicular, clamped; parallel segments
+        # (denom ~ 0) take s = 0 and let the t-clamping below pick the closest pair.
+        denom = a * e - b * b
+        s = np.where(denom > _EPS * np.maximum(a * e, _EPS), np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)
+        t = (b * s + f) / e
+        # t outside [0, 1]: clamp it and recompute s for that end of the second segment.
+        s = np.where(t < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s))
+        t = np.clip(t, 0.0, 1.0)
+        a_pt = a <= _EPS
+        e_pt = e <= _EPS
+        if np.any(a_pt) or np.any(e_pt):  # degenerate segments (points)
+            s = np.where(a_pt, 0.0, np.where(e_pt, np.clip(-c / a, 0.0, 1.0), s))
+            t = np.where(e_pt, 0.0, np.where(a_pt, np.clip(f / e, 0.0, 1.0), t))
+    diff = r + s * d1 - t * d2
+    return np.asarray(s), np.asarray(t), np.sqrt(_dot(diff, diff))
 
 
 def segment_segment_distance(p1: ArrayLike, q1: ArrayLike, p2: ArrayLike, q2: ArrayLike) -> FloatArray:
