@@ -91,6 +91,10 @@ def bench_distance(n_pairs: int, seed: int = 0) -> dict[str, float]:
             "max_abs_diff_m": float(np.abs(ours[sep] - theirs[sep]).max())}
 
 
+def _kernel_row(name: str, seconds: float, n: int) -> str:
+    return f"| {name} | {seconds * 1e3:.2f} | {n / seconds:,.0f} |"
+
+
 def write_report(path: Path, planning: dict, distance: dict, n_scen: int, repeats: int) -> str:
     lines = [
         "# Benchmarks",
@@ -122,8 +126,8 @@ def write_report(path: Path, planning: dict, distance: dict, n_scen: int, repeat
         "",
         "| kernel | total [ms] | pairs/s |",
         "|---|---:|---:|",
-        f"| service.core.geometry (batch) | {distance['ours_s'] * 1e3:.2f} | {distance['n'] / distance['ours_s']:,.0f} |",
-        f"| python-fcl (pair by pair) | {distance['fcl_s'] * 1e3:.2f} | {distance['n'] / distance['fcl_s']:,.0f} |",
+        _kernel_row("service.core.geometry (batch)", distance["ours_s"], distance["n"]),
+        _kernel_row("python-fcl (pair by pair)", distance["fcl_s"], distance["n"]),
         "",
         f"Ratio: ours is **{distance['ratio']:.1f}x** python-fcl (goal: at least 10x); largest difference on "
         f"separated pairs {distance['max_abs_diff_m']:.2e} m.",
