@@ -17,9 +17,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from models import SHIPPED_MODEL
 from service.core.envelope import build_envelope
 from service.core.geometry import capsule_capsule_distance
+from service.core.grid import DEFAULT_GRID
 from service.core.pipeline import PlanProblem, plan
+from service.mlp import WaypointModel
 
 SCENARIOS = Path(__file__).resolve().parents[1] / ".." / "shared" / "checks" / "plan_scenarios.jsonl"
 
@@ -42,20 +45,22 @@ def load_scenarios(path: Path) -> list[dict]:
         return [json.loads(line) for line in f if line.strip()]
 
 
-def bench_planning(scenarios: list[dict], strategies: list[str], repeats: int) -> dict[str, dict]:
+def bench_planning(scenarios: list[dict], strategies: list[str], repeats: int, model=None) -> dict[str, dict]:
     problems = [PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"])) for s in scenarios]
     plan(problems[0], "search")  # warm the lattice cache and imports
     out = {}
-    for strategy in strategies:
+    for label in strategies:
+        strategy, _, with_model = label.partition("+")
+        proposer = model if with_model else None
         times, ok = [], 0
         for _ in range(repeats):
-            for pr in tqdm(problems, desc=f"plan {strategy}", leave=False, disable=not sys.stderr.isatty()):
+            for pr in tqdm(problems, desc=f"plan {label}", leave=False, disable=not sys.stderr.isatty()):
                 t0 = time.perf_counter()
-                r = plan(pr, strategy)
+                r = plan(pr, strategy, proposer)
                 times.append(time.perf_counter() - t0)
                 ok += r.ok
         t = np.array(times) * 1e3
-        out[strategy] = {"n": len(t), "ok": ok / repeats, "p50": float(np.percentile(t, 50)),
+        out[label] = {"n": len(t), "ok": ok / repeats, "p50": float(np.percentile(t, 50)),
                          "p99": float(np.percentile(t, 99)), "max": float(t.max())}
     return out
 
@@ -95,7 +100,24 @@ def _kernel_row(name: str, seconds: float, n: int) -> str:
     return f"| {name} | {seconds * 1e3:.2f} | {n / seconds:,.0f} |"
 
 
-def write_report(path: Path, planning: dict, distance: dict, n_scen: int, repeats: int) -> str:
+def bench_onnx_threads(scenarios: list[dict], repeats: int = 2000) -> dict[int, float]:
+    """Median single-request inference time [us] of the shipped model with 1 and 2 intra-op threads."""
+    x = np.stack([DEFAULT_GRID.encode(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"]), 0.05)
+                  for s in scenarios]).astype(np.float32)
+    out = {}
+    for threads in (1, 2):
+        model = WaypointModel.load(SHIPPED_MODEL, threads=threads)
+        t = []
+        for k in range(repeats):
+            row = x[k % len(x)][None, :]
+            t0 = time.perf_counter()
+            model.scores(row)
+            t.append(time.perf_counter() - t0)
+        out[threads] = float(np.median(t) * 1e6)
+    return out
+
+
+def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_scen: int, repeats: int) -> str:
     lines = [
         "# Benchmarks",
         "",
@@ -115,9 +137,19 @@ def write_report(path: Path, planning: dict, distance: dict, n_scen: int, repeat
         lines.append(f"| {name} | {r['n']} | {r['ok'] / n_scen:.1%} | {r['p50']:.2f} | {r['p99']:.2f} | "
                      f"{r['max']:.2f} |")
     goal = "met" if planning.get("search", {}).get("p99", 1e9) < 50 else "NOT met"
+    mlp = planning.get("mlp+model", {})
+    mlp_goal = "met" if mlp.get("p99", 1e9) <= 2.0 and mlp.get("p99", 1e9) < planning["search"]["p99"] else "NOT met"
     lines += [
         "",
-        f"Goal: search-planned p99 under 50 ms: **{goal}**.",
+        "`mlp+model` is the learned planner forced (no fallback), `auto+model` is direct, then mlp, then search;",
+        "both with the shipped `models/waypoints.onnx`.",
+        "",
+        f"Goal: search-planned p99 under 50 ms: **{goal}**. Goal: mlp p99 at most 2 ms and below search's: "
+        f"**{mlp_goal}**.",
+        "",
+        "ONNX session threads (median single-request inference of the shipped model): "
+        + ", ".join(f"{k} intra-op thread(s) {v:.1f} us" for k, v in threads.items())
+        + "; the service uses 1.",
         "",
         "## Capsule distance kernel against python-fcl",
         "",
@@ -150,9 +182,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"scenario file {a.scenarios} not found", file=sys.stderr)
         return 1
     scen = load_scenarios(a.scenarios)
-    planning = bench_planning(scen, ["direct", "search", "auto"], a.repeats)
+    model = WaypointModel.load(SHIPPED_MODEL)
+    planning = bench_planning(scen, ["direct", "search", "mlp+model", "auto", "auto+model"], a.repeats, model)
+    threads = bench_onnx_threads(scen)
     distance = bench_distance(a.pairs)
-    print(write_report(a.out, planning, distance, len(scen), a.repeats))
+    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats))
     return 0
 
 

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Iterator
 from typing import TextIO
+
+from models import SHIPPED_MODEL
 
 from .planning import plan_json
 
@@ -29,11 +32,16 @@ def _requests(stream: TextIO) -> Iterator[str]:
 
 def run_plan(args: argparse.Namespace, stdin: TextIO, stdout: TextIO) -> int:
     """``spader plan``: read requests on stdin, write one JSON response per request on stdout."""
+    model = None
+    if not args.no_model:
+        from .mlp import load_or_warn
+
+        model, _ = load_or_warn(args.model)
     status = EXIT_OK
     source = open(args.input) if args.input else stdin  # noqa: SIM115 - closed below
     try:
         for text in _requests(source):
-            response, valid = plan_json(text)
+            response, valid = plan_json(text, model)
             if not valid:
                 status = EXIT_INVALID_INPUT
             stdout.write(response.model_dump_json(exclude_none=False) + "\n")
@@ -55,12 +63,29 @@ def build_parser() -> argparse.ArgumentParser:
         "Exit status 2 if any request was invalid input, else 0.",
     )
     p.add_argument("--input", help="read requests from this file instead of stdin")
+    p.add_argument("--model", default=str(SHIPPED_MODEL), help="waypoint model (.onnx) of the mlp planner")
+    p.add_argument("--no-model", action="store_true", help="plan without the learned model (auto = direct, search)")
     p.set_defaults(func=run_plan)
+
+    d = sub.add_parser("dataset", help="generate the labelled waypoint data set (.npz and its card)")
+    _subcommand(d, "models.dataset")
+    t = sub.add_parser("train", help="train the MLP structures, report, export ONNX (needs the train extra)")
+    _subcommand(t, "models.train")
     return parser
+
+
+def _subcommand(p: argparse.ArgumentParser, module: str) -> None:
+    """Arguments and runner of a subcommand defined by ``module`` (its add_arguments and run)."""
+    import importlib
+
+    mod = importlib.import_module(module)
+    mod.add_arguments(p)
+    p.set_defaults(func=lambda args, _stdin, _stdout: mod.run(args))
 
 
 def main(argv: list[str] | None = None, stdin: TextIO | None = None, stdout: TextIO | None = None) -> int:
     """Entry point of the ``spader`` console script."""
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     args = build_parser().parse_args(argv)
     return int(args.func(args, stdin or sys.stdin, stdout or sys.stdout))
 

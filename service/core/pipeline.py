@@ -10,6 +10,7 @@ trajectory is ever returned.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from .smoothing import SHORTENING_WEIGHTS, shorten
 from .trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP, Trajectory, via_points
 from .verify import Verification, verify
 
+AUTO_MLP_CANDIDATES = 2  # learned proposals tried by auto before search (forced mlp tries all) [-]
 CORNER_SPEEDS = (0.6, 0.0)  # corner-speed shares tried through waypoints, smooth first [-]
 STRATEGIES = ("auto", "direct", "search", "mlp")
 
@@ -203,7 +205,10 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         if strategy == "direct":
             return _failure(PlanStatus.NO_SAFE_PATH, "direct path is not safe", timer, t_start)
     if strategy in ("auto", "mlp") and proposer is not None:
-        for candidate in proposer(problem):
+        candidates = proposer(problem)
+        if strategy == "auto":
+            candidates = itertools.islice(candidates, AUTO_MLP_CANDIDATES)
+        for candidate in candidates:
             r = realise(problem, candidate)
             if r is not None:
                 timer.add("mlp", t)

@@ -1,0 +1,301 @@
+"""`spader train`: the paper's MLP structures on a data set, a Table-3 report, ONNX export.
+
+Needs the ``train`` extra (PyTorch). Sigmoid hidden layers as in the paper; the output is
+``tanh(z / 2) = 2 sigmoid(z) - 1`` in (-1, 1) for the +1 / -1 targets, trained with the
+binary cross-entropy on the logits ``z`` (a tanh output trained by squared error on targets
+at exactly +/-1 saturates and stops learning: measured, it then predicts no waypoint at all).
+Adam, a shuffled train / validation / test split (80 / 10 / 10), the training split grown
+eightfold by the symmetries of the cell that keep z up (swap x and y, mirror x, mirror y:
+the geometry, the envelope model and the label are all unchanged by them), and early
+stopping on the validation squared error, the paper's MSE. The report adds to the
+paper's R and MSE what it lacks: the exact waypoint-cell hit rate, the first-choice
+validity (the first decoded candidate realises as a verified trajectory), the planner's
+path length against the search planner's, and the onnxruntime inference time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from service.core.decoding import decode
+from service.core.envelope import build_envelope
+from service.core.grid import DEFAULT_GRID
+from service.core.pipeline import PlanProblem, plan, realise
+
+from .dataset import scenarios
+
+PAPER_STRUCTURES = ((200,), (150, 50), (150, 70))
+PAPER_TABLE3 = {"200": (0.9405, 0.0038), "150-50": (0.94, 0.0034), "150-70": (0.96, 0.0025)}
+OPSET = 17
+MIN_IMPROVEMENT = 1e-3  # relative drop of validation MSE that resets early stopping [-]
+PARITY_TOLERANCE = 1e-5  # largest |onnxruntime - torch| accepted on export [-]
+
+
+@dataclass
+class Metrics:
+    """One row of the report (test split)."""
+
+    structure: str
+    parameters: int
+    epochs: int
+    r: float
+    mse: float
+    hit_rate: float
+    first_choice_validity: float
+    mlp_success: float
+    length_vs_search: float
+    inference_us: float
+    evaluated: int
+
+
+def split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Shuffled train / validation / test indices (80 / 10 / 10)."""
+    perm = np.random.default_rng(seed).permutation(n)
+    a, b = int(0.8 * n), int(0.9 * n)
+    return perm[:a], perm[a:b], perm[b:]
+
+
+def build_mlp(hidden: tuple[int, ...], n: int = DEFAULT_GRID.size):  # noqa: ANN201 - torch is optional
+    """The paper's feedforward network: sigmoid hidden layers, then logits, then tanh(z / 2)."""
+    import torch
+    import torch.nn as nn
+
+    class PlusMinusOne(nn.Module):
+        def forward(self, z: torch.Tensor) -> torch.Tensor:
+            return torch.tanh(0.5 * z)
+
+    layers: list[nn.Module] = []
+    width = n
+    for h in hidden:
+        layers += [nn.Linear(width, h), nn.Sigmoid()]
+        width = h
+    layers += [nn.Linear(width, n), PlusMinusOne()]
+    return nn.Sequential(*layers)
+
+
+def symmetries(a: np.ndarray, shape: tuple[int, int, int] = DEFAULT_GRID.shape) -> np.ndarray:
+    """The 8 images of flat grids ``a`` (n, size) under the z-preserving symmetries of the cell."""
+    g = a.reshape(-1, *shape)
+    out = []
+    for swap in (False, True):
+        b = g.transpose(0, 2, 1, 3) if swap else g
+        for fx in (False, True):
+            for fy in (False, True):
+                c = b[:, ::-1] if fx else b
+                c = c[:, :, ::-1] if fy else c
+                out.append(c.reshape(len(a), -1))
+    return np.ascontiguousarray(np.concatenate(out))
+
+
+def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=2e-3, batch=256):  # noqa: ANN001, ANN201
+    """Train one structure with early stopping on validation MSE; returns the best model and its epochs."""
+    import torch
+
+    torch.manual_seed(seed)
+    model = build_mlp(hidden)
+    logits = model[:-1]
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=max(patience // 3, 2))
+    bce = torch.nn.BCEWithLogitsLoss()
+    xt, yt = torch.from_numpy(symmetries(x_tr)), torch.from_numpy((symmetries(y_tr) + 1) / 2)
+    xv, yv = torch.from_numpy(x_va), torch.from_numpy(y_va)
+    gen = torch.Generator().manual_seed(seed)
+    best, best_state, since, done = np.inf, None, 0, 0
+    bar = tqdm(range(epochs), desc="train " + "-".join(map(str, hidden)), unit="epoch")
+    for epoch in bar:
+        model.train()
+        order = torch.randperm(len(xt), generator=gen)
+        for k in range(0, len(xt), batch):
+            idx = order[k : k + batch]
+            opt.zero_grad()
+            loss = bce(logits(xt[idx]), yt[idx])
+            loss.backward()
+            opt.step()
+        model.eval()
+        with torch.no_grad():
+            val = float(torch.mean((model(xv) - yv) ** 2))
+        sched.step(val)
+        bar.set_postfix(val_mse=f"{val:.5f}")
+        done = epoch + 1
+        if val < best * (1 - MIN_IMPROVEMENT):
+            best, since = val, 0
+            best_state = {k: v.clone() for k, v in model.state_dict().items()}
+        else:
+            since += 1
+            if since >= patience:
+                break
+    bar.close()
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    model.eval()
+    return model, done
+
+
+def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN001
+    """Write ``model`` as ONNX (dynamic batch) and return max |onnxruntime - torch| on ``x_check``."""
+    import onnxruntime as ort
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dummy = torch.zeros(1, x_check.shape[1])
+    with warnings.catch_warnings():
+        # The TorchScript exporter is deprecated in favour of torch.export, which needs
+        # onnxscript; for a plain MLP both give the same graph.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(
+            model, (dummy,), str(path), input_names=["grid"], output_names=["waypoints"],
+            dynamic_axes={"grid": {0: "batch"}, "waypoints": {0: "batch"}}, opset_version=OPSET, dynamo=False,
+        )
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    ours = sess.run(None, {"grid": x_check.astype(np.float32)})[0]
+    with torch.no_grad():
+        ref = model(torch.from_numpy(x_check.astype(np.float32))).numpy()
+    diff = float(np.abs(ours - ref).max())
+    if diff > PARITY_TOLERANCE:
+        raise RuntimeError(f"ONNX parity check failed: max |onnxruntime - torch| = {diff:.2e} > {PARITY_TOLERANCE}")
+    return diff
+
+
+def onnx_latency_us(path: Path, x: np.ndarray, repeats: int = 300) -> float:
+    """Median onnxruntime time [us] of one single-sample inference."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    one = x[:1].astype(np.float32)
+    for _ in range(20):
+        sess.run(None, {"grid": one})
+    t = []
+    for k in range(repeats):
+        row = x[k % len(x) : k % len(x) + 1].astype(np.float32)
+        t0 = time.perf_counter()
+        sess.run(None, {"grid": row})
+        t.append(time.perf_counter() - t0)
+    return float(np.median(t) * 1e6)
+
+
+def planner_metrics(pred: np.ndarray, scen: list[dict], search_len: list[float | None]) -> tuple[float, float, float]:
+    """First-choice validity, mlp success and mean path length / search's, over the scenarios."""
+    first_ok = success = 0
+    ratios = []
+    for s, scores, slen in zip(scen, pred, search_len, strict=True):
+        problem = PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"]))
+        cands = decode(scores, problem.goal, DEFAULT_GRID)
+        for rank, cand in enumerate(cands):
+            r = realise(problem, cand)
+            if r is not None:
+                first_ok += rank == 0
+                success += 1
+                if slen:
+                    ratios.append(r.path_length / slen)
+                break
+    n = max(len(scen), 1)
+    return first_ok / n, success / n, float(np.mean(ratios)) if ratios else float("nan")
+
+
+def search_lengths(scen: list[dict]) -> list[float | None]:
+    """Path length [m] of the search planner (auto without a model) for each scenario."""
+    out: list[float | None] = []
+    for s in tqdm(scen, desc="search reference", unit="plan"):
+        r = plan(PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"])))
+        out.append(r.path_length if r.ok else None)
+    return out
+
+
+def regression_metrics(pred: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """R (Pearson, all outputs), MSE, and the share of samples whose waypoint-cell set is exact."""
+    r = float(np.corrcoef(pred.ravel(), y.ravel())[0, 1])
+    mse = float(np.mean((pred - y) ** 2))
+    hit = float(np.mean(np.all((pred > 0) == (y > 0), axis=1)))
+    return r, mse, hit
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``spader train``."""
+    p.add_argument("--data", type=Path, default=Path("out/dataset.npz"))
+    p.add_argument("--out", type=Path, default=Path("out/train"), help="report and exported models")
+    p.add_argument("--hidden", action="append", default=[], help="extra structure, e.g. 150,70 (repeatable)")
+    p.add_argument("--only", action="store_true", help="train only the --hidden structures, not the paper's")
+    p.add_argument("--epochs", type=int, default=150)
+    p.add_argument("--patience", type=int, default=15)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eval-limit", type=int, default=1000, help="test samples planned for the validity metrics")
+    p.add_argument("--ship", type=Path, default=None, help="copy the chosen model to this .onnx path")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``spader train``: train, report, export the chosen structure."""
+    try:
+        import torch
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise SystemExit("spader train needs the train extra: pip install -e '.[train]'") from exc
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    data = dict(np.load(args.data))
+    x, y = data["inputs"].astype(np.float32), data["targets"].astype(np.float32)
+    tr, va, te = split(len(x), args.seed)
+    scen_all = scenarios(data)
+    scen = [scen_all[k] for k in te[: args.eval_limit]]
+    slen = search_lengths(scen)
+    structures = [] if args.only else list(PAPER_STRUCTURES)
+    structures += [tuple(int(v) for v in h.split(",")) for h in args.hidden]
+    rows: list[Metrics] = []
+    models = {}
+    for hidden in structures:
+        name = "-".join(map(str, hidden))
+        model, epochs = fit(hidden, x[tr], y[tr], x[va], y[va], args.seed, args.epochs, args.patience)
+        with torch.no_grad():
+            pred = model(torch.from_numpy(x[te])).numpy()
+        r, mse, hit = regression_metrics(pred, y[te])
+        first, success, ratio = planner_metrics(pred[: len(scen)], scen, slen)
+        path = args.out / f"mlp-{name}.onnx"
+        parity = export_onnx(model, path, x[te])
+        rows.append(Metrics(name, sum(p.numel() for p in model.parameters()), epochs, r, mse, hit, first,
+                            success, ratio, onnx_latency_us(path, x[te]), len(scen)))
+        models[name] = (path, parity)
+    chosen = min(rows, key=lambda m: (m.mse, -m.first_choice_validity))
+    report = {
+        "data": str(args.data),
+        "samples": {"train": len(tr), "validation": len(va), "test": len(te)},
+        "seed": args.seed,
+        "chosen": chosen.structure,
+        "onnx_parity_max_abs": models[chosen.structure][1],
+        "opset": OPSET,
+        "rows": [asdict(m) for m in rows],
+        "paper_table3": PAPER_TABLE3,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    table = format_table(rows)
+    (args.out / "report.md").write_text(table + "\n")
+    if args.ship:
+        args.ship.parent.mkdir(parents=True, exist_ok=True)
+        args.ship.write_bytes(models[chosen.structure][0].read_bytes())
+        args.ship.with_name("train_report.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(table)  # noqa: T201 - the command's output
+    print(f"chosen: {chosen.structure}; seed {args.seed}; report in {args.out}")  # noqa: T201
+    return 0
+
+
+def format_table(rows: list[Metrics]) -> str:
+    """The Table-3-style report, the paper's figures beside ours."""
+    head = ("| structure | params | epochs | R | MSE | paper R | paper MSE | cell hit | first-choice valid | "
+            "mlp success | length / search | onnx [us] |")
+    lines = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for m in rows:
+        pr, pm = PAPER_TABLE3.get(m.structure, (float("nan"), float("nan")))
+        lines.append(
+            f"| {m.structure} | {m.parameters} | {m.epochs} | {m.r:.4f} | {m.mse:.4f} | {pr:.4f} | {pm:.4f} | "
+            f"{m.hit_rate:.1%} | {m.first_choice_validity:.1%} | {m.mlp_success:.1%} | {m.length_vs_search:.3f} | "
+            f"{m.inference_us:.0f} |"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,46 @@
+"""From the network's 125 outputs to ranked waypoint candidates (paper 5.1).
+
+The paper's decoding: cells with an output above 0 are the waypoints, ordered so that the
+last intermediate point is the one nearest the goal. The alternatives, tried in turn when
+the first does not verify, are the best single cell, then the best two and three cells by
+output (each set ordered the same way), then every cell above a lower threshold. Each
+candidate is only a proposal: the pipeline realises and verifies it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import FloatArray
+from .grid import Grid
+
+WAYPOINT_THRESHOLD = 0.0  # an output above this marks a waypoint cell (targets are +1 / -1) [-]
+LOOSE_THRESHOLD = -0.5  # the last alternative admits cells above this [-]
+MAX_WAYPOINTS = 4  # candidates with more cells are not proposed [-]
+
+
+def order_for_goal(points: FloatArray, goal: FloatArray) -> FloatArray:
+    """Waypoints [m] sorted by decreasing distance to the goal: the last is the nearest (paper 5.1)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    d = np.linalg.norm(pts - np.asarray(goal, dtype=float), axis=1)
+    return np.asarray(pts[np.argsort(-d, kind="stable")])
+
+
+def decode(scores: FloatArray, goal: FloatArray, grid: Grid) -> list[FloatArray]:
+    """Ranked, distinct candidate waypoint sets (each (k, 3) [m]) from the network output (size,)."""
+    s = np.asarray(scores, dtype=float).reshape(-1)
+    if s.shape != (grid.size,):
+        raise ValueError(f"scores: expected {grid.size} outputs, got {s.shape}")
+    by_score = np.argsort(-s, kind="stable")
+    sets: list[np.ndarray] = [np.flatnonzero(s > WAYPOINT_THRESHOLD)]
+    sets += [by_score[:k] for k in (1, 2, 3)]
+    sets.append(np.flatnonzero(s > LOOSE_THRESHOLD))
+    out: list[FloatArray] = []
+    seen: set[tuple[int, ...]] = set()
+    for cells in sets:
+        key = tuple(sorted(int(c) for c in cells))
+        if key in seen or len(key) > MAX_WAYPOINTS:
+            continue
+        seen.add(key)
+        out.append(order_for_goal(grid.centres[list(key)], goal))
+    return out

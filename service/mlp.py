@@ -1,0 +1,82 @@
+"""The ``mlp`` planner's model: one onnxruntime session over the exported waypoint network.
+
+The session is created once (at start-up: in the CLI's ``main``, in the service's lifespan)
+and reused for every request. One intra-op and one inter-op thread: the network is tiny
+(125-150-70-125), so threads only add hand-over latency (measured in ``make bench``).
+The model only proposes waypoints; ``service.core.pipeline`` realises and verifies them.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from .core.decoding import decode
+from .core.geometry import FloatArray
+from .core.grid import DEFAULT_GRID, Grid
+from .core.pipeline import PlanProblem
+
+log = logging.getLogger(__name__)
+
+
+class ModelError(RuntimeError):
+    """The waypoint model file is missing, corrupt or of the wrong shape."""
+
+
+class WaypointModel:
+    """An onnxruntime session mapping grid encodings (n, size) to waypoint scores (n, size)."""
+
+    def __init__(self, session: object, path: Path, grid: Grid = DEFAULT_GRID) -> None:
+        self._session = session
+        self.path = path
+        self.grid = grid
+        self._input = session.get_inputs()[0].name  # type: ignore[attr-defined]
+
+    @classmethod
+    def load(cls, path: Path | str, grid: Grid = DEFAULT_GRID, threads: int = 1) -> WaypointModel:
+        """Open ``path`` and check it on a zero input; raises ``ModelError`` with the reason."""
+        import onnxruntime as ort
+
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"model file {path} does not exist")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        opts.log_severity_level = 3
+        try:
+            session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises several private exception types
+            raise ModelError(f"model file {path} is not a valid ONNX model: {exc}") from exc
+        model = cls(session, path, grid)
+        try:
+            out = model.scores(np.zeros((1, grid.size), np.float32))
+        except Exception as exc:
+            raise ModelError(f"model file {path} does not map {grid.size} inputs to outputs: {exc}") from exc
+        if out.shape != (1, grid.size) or not np.all(np.isfinite(out)):
+            raise ModelError(f"model file {path} gives outputs of shape {out.shape}, expected (1, {grid.size})")
+        return model
+
+    def scores(self, x: FloatArray) -> FloatArray:
+        """Network outputs for encodings ``x`` (n, size), in [-1, 1]."""
+        out = self._session.run(None, {self._input: np.asarray(x, np.float32)})[0]  # type: ignore[attr-defined]
+        return np.asarray(out, dtype=float)
+
+    def __call__(self, problem: PlanProblem) -> list[FloatArray]:
+        """Ranked waypoint candidates [m] for ``problem`` (a ``WaypointProposer``)."""
+        x = self.grid.encode(problem.start, problem.goal, problem.envelope, problem.clearance)
+        return decode(self.scores(x[None, :])[0], problem.goal, self.grid)
+
+
+def load_or_warn(path: Path | str | None) -> tuple[WaypointModel | None, str]:
+    """The model at ``path``, or None and the reason (logged as a warning): ``auto`` then plans by search."""
+    if path is None:
+        return None, "no model configured"
+    try:
+        return WaypointModel.load(path), ""
+    except ModelError as exc:
+        log.warning("%s; the auto planner falls back to search", exc)
+        return None, str(exc)

@@ -1,0 +1,47 @@
+"""A tiny end-to-end run: generate, train a few epochs, export, load in onnxruntime, plan."""
+
+import json
+
+import numpy as np
+
+from models.dataset import generate, write
+from service.cli import main
+from service.mlp import WaypointModel
+from service.planning import plan_json
+
+
+def test_generate_train_export_load_plan(tmp_path, capsys):
+    samples = generate(160, seed=21, progress=False)
+    write(tmp_path / "d.npz", samples, 21, 1.0)
+    out = tmp_path / "train"
+    ship = tmp_path / "ship" / "waypoints.onnx"
+    code = main(["train", "--data", str(tmp_path / "d.npz"), "--out", str(out), "--hidden", "16,8", "--only",
+                 "--epochs", "3", "--eval-limit", "8", "--ship", str(ship)])
+    assert code == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["chosen"] == "16-8" and report["seed"] == 0
+    row = report["rows"][0]
+    assert row["epochs"] == 3 and row["evaluated"] == 8
+    assert report["onnx_parity_max_abs"] <= 1e-5
+    assert "| 16-8 |" in capsys.readouterr().out
+    model = WaypointModel.load(ship)
+    data = np.load(tmp_path / "d.npz")
+    assert model.scores(data["inputs"][:4]).shape == (4, 125)
+    s = samples[0]
+    resp, valid = plan_json(json.dumps({"start": s.start, "goal": s.goal, "human": s.human, "planner": "mlp"}), model)
+    assert valid and resp.planner in ("mlp", "none")
+
+
+def test_onnx_parity_on_export(tmp_path):
+    import torch
+
+    from models.train import build_mlp, export_onnx
+
+    torch.manual_seed(0)
+    net = build_mlp((12, 6)).eval()
+    x = np.random.default_rng(0).choice([-0.5, 0.0, 0.5, 1.0], size=(64, 125)).astype(np.float32)
+    diff = export_onnx(net, tmp_path / "m.onnx", x)
+    assert diff <= 1e-5
+    loaded = WaypointModel.load(tmp_path / "m.onnx")
+    with torch.no_grad():
+        np.testing.assert_allclose(loaded.scores(x), net(torch.from_numpy(x)).numpy(), atol=1e-5)
