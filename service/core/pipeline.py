@@ -53,6 +53,8 @@ class PlanProblem:
     max_speed: float = MAX_SPEED_CAP  # [m/s]
     max_acceleration: float = DEFAULT_MAX_ACCELERATION  # [m/s^2]
     grid: Grid = DEFAULT_GRID
+    start_velocity: FloatArray = field(default_factory=lambda: np.zeros(3))  # replanning from motion [m/s]
+    start_acceleration: FloatArray = field(default_factory=lambda: np.zeros(3))  # [m/s^2]
 
 
 @dataclass(frozen=True)
@@ -105,10 +107,13 @@ def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> 
     Trajectory, Verification
 ]:
     pts = np.vstack([problem.start, np.asarray(waypoints).reshape(-1, 3), problem.goal])
-    traj = via_points(pts, problem.max_speed, problem.max_acceleration, corner_speed)
+    traj = via_points(
+        pts, problem.max_speed, problem.max_acceleration, corner_speed, problem.start_velocity,
+        problem.start_acceleration,
+    )
     ver = verify(
         traj, problem.envelope, problem.clearance, problem.grid.box_lo, problem.grid.box_hi,
-        problem.max_speed, problem.max_acceleration, problem.start, problem.goal,
+        problem.max_speed, problem.max_acceleration, problem.start, problem.goal, problem.start_velocity,
     )
     return traj, ver
 

@@ -173,20 +173,25 @@ def _edge_knots(p0, v0, p1, v1, s0, s1, e, length, vmax, amax) -> list[tuple[_Kn
     return out
 
 
-def _corner_speeds(points: FloatArray, vmax: float, amax: float, corner_speed: float) -> list[float]:
-    """Speed [m/s] at each point: 0 at the ends, slower at sharper turns, reachable from both sides."""
+def _corner_speeds(
+    points: FloatArray, vmax: float, amax: float, corner_speed: float, start_speed: float = 0.0
+) -> list[float]:
+    """Speed [m/s] at each point: ``start_speed`` at the start, 0 at the goal, slower at sharper turns.
+
+    Each speed is reachable from both neighbours; the start speed is given and never lowered.
+    """
     n = len(points)
     edges = np.diff(points, axis=0)
     lengths = np.linalg.norm(edges, axis=1)
     dirs = edges / lengths[:, None]
-    speeds = [0.0] * n
+    speeds = [start_speed] + [0.0] * (n - 1)
     for i in range(1, n - 1):
         cos_turn = float(np.clip(dirs[i - 1] @ dirs[i], -1.0, 1.0))
         speeds[i] = corner_speed * vmax * max(0.0, (1.0 + cos_turn) / 2.0)
     k = RAMP_PEAK_FACTOR / (2 * amax)
     for i in range(1, n):  # forward: reachable from the previous point
         speeds[i] = min(speeds[i], float(np.sqrt(speeds[i - 1] ** 2 + lengths[i - 1] / k)))
-    for i in range(n - 2, -1, -1):  # backward: can still slow down for the next point
+    for i in range(n - 2, 0, -1):  # backward: can still slow down for the next point
         speeds[i] = min(speeds[i], float(np.sqrt(speeds[i + 1] ** 2 + lengths[i] / k)))
     return speeds
 
@@ -227,30 +232,40 @@ def via_points(
     max_speed: float = MAX_SPEED_CAP,
     max_acceleration: float = DEFAULT_MAX_ACCELERATION,
     corner_speed: float = 0.6,
+    start_velocity: ArrayLike | None = None,
+    start_acceleration: ArrayLike | None = None,
 ) -> Trajectory:
-    """Rest-to-rest trajectory through ``points`` (n >= 2, 3) [m] within the speed and acceleration limits.
+    """Trajectory through ``points`` (n >= 2, 3) [m] within the speed and acceleration limits, at rest at the goal.
 
     ``corner_speed`` in [0, 1] is the share of ``max_speed`` kept through a straight-on
-    waypoint; 0 stops at every waypoint. Start and goal are always at rest (v = a = 0).
+    waypoint; 0 stops at every waypoint. The start is at rest unless ``start_velocity``
+    [m/s] and ``start_acceleration`` [m/s^2] are given: then the trajectory leaves the start
+    with exactly that state, which is how a replan continues the motion in progress
+    (velocity and acceleration continuous across the switch).
     """
     pts = dedupe(points)
     zero = np.zeros(3)
-    if np.linalg.norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
-        # Start equals goal: one segment that stays put.
-        return from_knots([(pts[0], zero, zero), (pts[0], zero, zero)], [STATIONARY_DURATION])
+    v0 = zero if start_velocity is None else np.asarray(start_velocity, dtype=float)
+    a0 = zero if start_acceleration is None else np.asarray(start_acceleration, dtype=float)
+    moving = bool(np.linalg.norm(v0) > 1e-12 or np.linalg.norm(a0) > 1e-12)
     if not 0.0 <= corner_speed <= 1.0:
         raise ValueError(f"corner_speed: must be within [0, 1], got {corner_speed}")
+    if np.linalg.norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
+        # Start equals goal: one segment that comes to rest there.
+        t = max(STATIONARY_DURATION, _ramp_time(float(np.linalg.norm(v0)), max_acceleration) * 2)
+        knots = [(pts[0], v0, a0), (pts[0], zero, zero)]
+        return _fit_from_state(knots, [t], max_speed, max_acceleration) if moving else from_knots(knots, [t])
     edges = np.diff(pts, axis=0)
     lengths = np.linalg.norm(edges, axis=1)
     dirs = edges / lengths[:, None]
-    speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed)
-    vel = [zero]
+    speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed, float(np.linalg.norm(v0)))
+    vel = [v0]
     for i in range(1, len(pts) - 1):
         bis = dirs[i - 1] + dirs[i]
         nb = float(np.linalg.norm(bis))
         vel.append(speeds[i] * bis / nb if nb > 1e-9 else zero)
     vel.append(zero)
-    knots: list[tuple[FloatArray, FloatArray, FloatArray]] = [(pts[0], zero, zero)]
+    knots: list[tuple[FloatArray, FloatArray, FloatArray]] = [(pts[0], v0, a0)]
     durations: list[float] = []
     for i in range(len(pts) - 1):
         for knot, t in _edge_knots(
@@ -259,8 +274,9 @@ def via_points(
         ):
             knots.append((knot.p, knot.v, zero))
             durations.append(t)
-    traj = from_knots(knots, durations)
-    return fit_limits(traj, max_speed, max_acceleration)
+    if moving:
+        return _fit_from_state(knots, durations, max_speed, max_acceleration)
+    return fit_limits(from_knots(knots, durations), max_speed, max_acceleration)
 
 
 def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> Trajectory:
@@ -272,4 +288,28 @@ def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> T
             break
         # A hair of margin so that the limit also holds between the measurement samples.
         traj = traj.scaled(k * (1 + 2e-4))
+    return traj
+
+
+def _fit_from_state(
+    knots: list[tuple[FloatArray, FloatArray, FloatArray]], durations: list[float], max_speed: float,
+    max_acceleration: float,
+) -> Trajectory:
+    """Like ``fit_limits`` but the first knot's velocity and acceleration stay as given.
+
+    Slowing down by k multiplies every duration by k and divides the other knots'
+    velocities by k (their accelerations are 0): a time scaling everywhere but at the start.
+    """
+    ks = list(knots)
+    T = np.asarray(durations, dtype=float)
+    traj = from_knots(ks, T)
+    for _ in range(8):
+        vpk, apk = traj.peaks()
+        k = max(vpk / max_speed, np.sqrt(apk / max_acceleration))
+        if k <= 1 + 1e-4:
+            break
+        k *= 1 + 2e-4
+        T = T * k
+        ks = [ks[0]] + [(p, v / k, a / k**2) for p, v, a in ks[1:]]
+        traj = from_knots(ks, T)
     return traj

@@ -47,6 +47,7 @@ def verify(
     max_acceleration: float,
     start: FloatArray | None = None,
     goal: FloatArray | None = None,
+    start_velocity: FloatArray | None = None,
 ) -> Verification:
     """Check ``traj`` over its whole duration; see the module docstring for the bound used."""
     t_coarse = traj.sample_times(0.004)
@@ -75,8 +76,11 @@ def verify(
         return result(False, "does not start at the start")
     if goal is not None and np.linalg.norm(p[-1] - goal) > END_TOLERANCE:
         return result(False, "does not end at the goal")
-    if np.linalg.norm(v[0]) > END_TOLERANCE or np.linalg.norm(v[-1]) > END_TOLERANCE:
-        return result(False, "not at rest at both ends")
+    v_start = np.zeros(3) if start_velocity is None else np.asarray(start_velocity, dtype=float)
+    if np.linalg.norm(v[0] - v_start) > END_TOLERANCE:
+        return result(False, "does not leave the start with the start velocity")
+    if np.linalg.norm(v[-1]) > END_TOLERANCE:
+        return result(False, "not at rest at the goal")
     if vpk > max_speed * (1 + LIMIT_TOLERANCE):
         return result(False, f"speed {vpk:.4f} m/s over the limit {max_speed:.4f} m/s")
     if apk > max_acceleration * (1 + LIMIT_TOLERANCE):

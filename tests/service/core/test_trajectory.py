@@ -90,3 +90,21 @@ def test_segments_table_rebuilds_the_trajectory():
     c = np.column_stack([seg["x"], seg["y"], seg["z"]])
     p, _, _ = evaluate(c, np.array([t - seg["t0"]]))
     np.testing.assert_allclose(p[0], traj.at_time(t)[0], atol=1e-12)
+
+
+@given(st.lists(pt, min_size=2, max_size=4), st.tuples(*[st.floats(-0.15, 0.15)] * 3),
+       st.tuples(*[st.floats(-0.3, 0.3)] * 3))
+def test_replanning_start_keeps_the_state_in_motion(points, v0, a0):
+    pts = np.array(points)
+    v0, a0 = np.array(v0), np.array(a0)
+    traj = via_points(pts, start_velocity=v0, start_acceleration=a0)
+    p, v, a = traj.at_time(0.0)
+    np.testing.assert_allclose(p, pts[0], atol=1e-12)
+    np.testing.assert_allclose(v, v0, atol=1e-9)
+    np.testing.assert_allclose(a, a0, atol=1e-8)
+    pe, ve, ae = traj.at_time(traj.duration)
+    np.testing.assert_allclose(pe, pts[-1], atol=1e-9)
+    np.testing.assert_allclose(ve, 0.0, atol=1e-9)
+    assert _continuity(traj) < 1e-7
+    vpk, _ = traj.peaks(0.001)
+    assert vpk <= 0.25 * 1.002
