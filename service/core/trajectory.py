@@ -210,7 +210,7 @@ def dedupe(points: ArrayLike, tol: float = 1e-9) -> FloatArray:
     return np.array(keep)
 
 
-def from_knots(knots: Sequence[tuple[FloatArray, FloatArray, FloatArray]], durations: Sequence[float]) -> (
+def from_knots(knots: Sequence[tuple[FloatArray, FloatArray, FloatArray]], durations: Sequence[float] | FloatArray) -> (
     Trajectory
 ):
     """Trajectory through knots (p, v, a) [m, m/s, m/s^2] with the given piece durations [s]."""
@@ -253,8 +253,8 @@ def via_points(
     if np.linalg.norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
         # Start equals goal: one segment that comes to rest there.
         t = max(STATIONARY_DURATION, _ramp_time(float(np.linalg.norm(v0)), max_acceleration) * 2)
-        knots = [(pts[0], v0, a0), (pts[0], zero, zero)]
-        return _fit_from_state(knots, [t], max_speed, max_acceleration) if moving else from_knots(knots, [t])
+        ends = [(pts[0], v0, a0), (pts[0], zero, zero)]
+        return _fit_from_state(ends, [t], max_speed, max_acceleration) if moving else from_knots(ends, [t])
     edges = np.diff(pts, axis=0)
     lengths = np.linalg.norm(edges, axis=1)
     dirs = edges / lengths[:, None]
