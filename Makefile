@@ -10,6 +10,7 @@ CHECK_PLAN := ../shared/checks/check_plan.py
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
+	@command -v mbpoll >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mbpoll; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,train]'

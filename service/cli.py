@@ -13,6 +13,10 @@ from models import SHIPPED_MODEL
 
 from .planning import plan_json
 
+#: Long-lived processes of the cell: subcommand -> (module whose main(argv) runs it, help).
+PROCESSES = {
+    "gateway": ("gateway.server", "run the Modbus/TCP gateway emulating the APAX controller"),
+}
 EXIT_OK = 0
 EXIT_INVALID_INPUT = 2
 
@@ -67,11 +71,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-model", action="store_true", help="plan without the learned model (auto = direct, search)")
     p.set_defaults(func=run_plan)
 
+    for name, (_module, text) in PROCESSES.items():
+        sub.add_parser(name, help=f"{text} (see spader {name} --help)", add_help=False)
+    tg = sub.add_parser("tags", help="print the tag map as Markdown (docs/tags.md)")
+    tg.set_defaults(func=_print_tags)
+
     d = sub.add_parser("dataset", help="generate the labelled waypoint data set (.npz and its card)")
     _subcommand(d, "models.dataset")
     t = sub.add_parser("train", help="train the MLP structures, report, export ONNX (needs the train extra)")
     _subcommand(t, "models.train")
     return parser
+
+
+def _print_tags(_args: argparse.Namespace, _stdin: TextIO, stdout: TextIO) -> int:
+    from gateway.tags import render_markdown
+
+    stdout.write(render_markdown())
+    return 0
 
 
 def _subcommand(p: argparse.ArgumentParser, module: str) -> None:
@@ -86,6 +102,11 @@ def _subcommand(p: argparse.ArgumentParser, module: str) -> None:
 def main(argv: list[str] | None = None, stdin: TextIO | None = None, stdout: TextIO | None = None) -> int:
     """Entry point of the ``spader`` console script."""
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in PROCESSES:
+        import importlib
+
+        return int(importlib.import_module(PROCESSES[argv[0]][0]).main(argv[1:]))
     args = build_parser().parse_args(argv)
     return int(args.func(args, stdin or sys.stdin, stdout or sys.stdout))
 

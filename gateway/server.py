@@ -1,0 +1,183 @@
+"""`spader gateway`: the Modbus/TCP server emulating the APAX controller's tag memory.
+
+Memory comes from the tag map (``gateway.tags``) as a pymodbus 3.16 ``SimDevice``.
+Writes are allowed per block by peer address: the setpoint block only from the
+service's addresses, the feedback block only from the PLC emulator's; any other write
+gets exception 2 (illegal data address) and changes nothing. Reads are open. The
+feedback the PLC writes to holding registers 100.. is mirrored into input registers 0..,
+which the gateway's action is the only writer of.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+from contextvars import ContextVar
+from dataclasses import dataclass, field
+
+from pydantic import field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+from pymodbus.constants import ExcCodes
+from pymodbus.pdu.device import ModbusDeviceIdentification
+from pymodbus.server import ModbusTcpServer
+from pymodbus.server.requesthandler import ServerRequestHandler
+from pymodbus.simulator import DataType, SimData, SimDevice
+
+from . import tags
+
+log = logging.getLogger("spader.gateway")
+
+_PEER: ContextVar[str] = ContextVar("modbus_peer", default="")
+_WRITE_CODES = {5, 6, 15, 16, 22, 23}
+
+
+class GatewaySettings(BaseSettings):
+    """Settings of the gateway process (environment prefix ``SPADER_GATEWAY_``)."""
+
+    model_config = SettingsConfigDict(env_prefix="SPADER_GATEWAY_")
+
+    host: str = "127.0.0.1"
+    port: int = 5020
+    service_peers: list[str] = ["127.0.0.2"]
+    plc_peers: list[str] = ["127.0.0.3"]
+
+    @field_validator("port")
+    @classmethod
+    def _port(cls, v: int) -> int:
+        if not 0 <= v <= 65535:
+            raise ValueError(f"port {v} is not in 0..65535")
+        return v
+
+
+def identity() -> ModbusDeviceIdentification:
+    """Device identification (function 43/14) naming the emulated controller."""
+    return ModbusDeviceIdentification(
+        info_name={
+            "VendorName": "Advantech (emulated by SPADER Cell)",
+            "ProductCode": "APAX-5580",
+            "VendorUrl": "",
+            "ProductName": "APAX controller tag memory",
+            "ModelName": "SPADER Cell gateway",
+            "MajorMinorRevision": "0.1",
+        }
+    )
+
+
+@dataclass
+class TagMemory:
+    """The access rules and the feedback mirror, as the SimDevice action."""
+
+    service_peers: frozenset[str]
+    plc_peers: frozenset[str]
+    mirror: list[int] = field(default_factory=lambda: [0] * tags.FEEDBACK_COUNT)
+    refused: int = 0
+
+    def writer_of(self, address: int, count: int) -> frozenset[str] | None:
+        """Peers allowed to write holding registers [address, address + count), None if no block owns them all."""
+        end = address + count
+        if address >= tags.SETPOINT_HR and end <= tags.SETPOINT_HR + tags.SETPOINT_COUNT:
+            return self.service_peers
+        if address >= tags.FEEDBACK_HR and end <= tags.FEEDBACK_HR + tags.FEEDBACK_COUNT:
+            return self.plc_peers
+        return None
+
+    async def action(
+        self, func_code: int, start_address: int, address: int, count: int, registers: list[int],
+        set_values: list[int] | list[bool] | None,
+    ) -> ExcCodes | None:
+        """Called by pymodbus on every access: refuse foreign writes, keep the mirror."""
+        if func_code in _WRITE_CODES:
+            peer = _PEER.get()
+            allowed = self.writer_of(address, count)
+            if allowed is None or peer not in allowed:
+                self.refused += 1
+                log.warning("refused write fc=%d address=%d count=%d from %s", func_code, address, count, peer)
+                return ExcCodes.ILLEGAL_ADDRESS
+            if set_values is not None and address >= tags.FEEDBACK_HR:
+                off = address - tags.FEEDBACK_HR
+                self.mirror[off : off + count] = [int(v) for v in set_values]
+        elif func_code == 4:
+            off = tags.FEEDBACK_IR - start_address
+            registers[off : off + tags.FEEDBACK_COUNT] = self.mirror
+        return None
+
+
+def build_device(memory: TagMemory) -> SimDevice:
+    """The controller as a pymodbus SimDevice: setpoint and feedback holding blocks, mirrored input block."""
+    reg = DataType.REGISTERS
+    return SimDevice(
+        id=tags.DEVICE_ID,
+        simdata=(
+            [SimData(0, count=16, values=False, datatype=DataType.BITS)],
+            [SimData(0, count=16, values=False, datatype=DataType.BITS)],
+            [SimData(tags.SETPOINT_HR, count=tags.SETPOINT_COUNT, values=0, datatype=reg),
+             SimData(tags.FEEDBACK_HR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg)],
+            [SimData(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg, readonly=True)],
+        ),
+        identity=identity(),
+        action=memory.action,
+    )
+
+
+class _PeerAwareHandler(ServerRequestHandler):
+    """Request handler that makes the peer's address visible to the tag memory's action."""
+
+    async def handle_request(self) -> None:
+        peer = self.transport.get_extra_info("peername") if self.transport else None
+        token = _PEER.set(str(peer[0]) if peer else "")
+        try:
+            await super().handle_request()
+        finally:
+            _PEER.reset(token)
+
+
+class GatewayServer(ModbusTcpServer):
+    """pymodbus TCP server whose connections carry their peer address to the datastore."""
+
+    def callback_new_connection(self) -> ServerRequestHandler:
+        """One peer-aware handler per connection."""
+        return _PeerAwareHandler(self, self.trace_packet, self.trace_pdu, self.trace_connect)
+
+
+@dataclass
+class Gateway:
+    """A configured gateway: settings, tag memory and device (the server starts in ``run_gateway``)."""
+
+    settings: GatewaySettings
+    memory: TagMemory
+    device: SimDevice
+    server: GatewayServer | None = None
+
+
+def build_gateway(settings: GatewaySettings) -> Gateway:
+    """Everything of the gateway that needs no event loop."""
+    memory = TagMemory(frozenset(settings.service_peers), frozenset(settings.plc_peers))
+    return Gateway(settings, memory, build_device(memory))
+
+
+async def run_gateway(gw: Gateway, ready: asyncio.Event | None = None) -> None:
+    """Serve until cancelled."""
+    gw.server = GatewayServer(gw.device, identity=identity(), address=(gw.settings.host, gw.settings.port))
+    await gw.server.serve_forever(background=True)
+    log.info("gateway listening on %s:%d (device id %d)", gw.settings.host, gw.settings.port, tags.DEVICE_ID)
+    if ready is not None:
+        ready.set()
+    try:
+        await asyncio.Event().wait()
+    finally:
+        await gw.server.shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``spader gateway``."""
+    p = argparse.ArgumentParser(prog="spader gateway", description=__doc__)
+    p.add_argument("--host")
+    p.add_argument("--port", type=int)
+    a = p.parse_args(argv)
+    overrides = {k: v for k, v in (("host", a.host), ("port", a.port)) if v is not None}
+    gw = build_gateway(GatewaySettings(**overrides))
+    with contextlib.suppress(KeyboardInterrupt):
+        asyncio.run(run_gateway(gw))
+    return 0
