@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 CHECK_PLAN := ../shared/checks/check_plan.py
 
-.PHONY: install test bench lint check-plan clean
+.PHONY: install test bench lint check-plan cell clean
 
 install: $(STAMP)
 
@@ -22,6 +22,9 @@ test: install
 	$(BIN)/python -m pytest -q
 	@if [ -f $(CHECK_PLAN) ]; then $(BIN)/python $(CHECK_PLAN) --cmd "$(BIN)/spader plan"; \
 	else echo "no $(CHECK_PLAN) beside this clone: public planning check skipped"; fi
+
+cell: install
+	$(BIN)/spader cell --scenario fig17 --out out
 
 check-plan: install
 	$(BIN)/python $(CHECK_PLAN) --cmd "$(BIN)/spader plan"

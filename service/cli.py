@@ -16,6 +16,10 @@ from .planning import plan_json
 #: Long-lived processes of the cell: subcommand -> (module whose main(argv) runs it, help).
 PROCESSES = {
     "gateway": ("gateway.server", "run the Modbus/TCP gateway emulating the APAX controller"),
+    "plc": ("simulator.plc", "run the PLC emulator driving the pybullet arm"),
+    "serve": ("service.app", "run the HTTP service and its control task (uvicorn)"),
+    "human": ("simulator.human", "play a scripted operator to the service"),
+    "cell": ("simulator.cell", "run the whole cell on loopback, play a scenario, write the report"),
 }
 EXIT_OK = 0
 EXIT_INVALID_INPUT = 2

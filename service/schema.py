@@ -117,3 +117,38 @@ def describe_validation_error(exc: ValidationError) -> str:
             msg = "unknown field"
         parts.append(f"{loc}: {msg}")
     return "; ".join(parts)
+
+
+class HumanUpdate(BaseModel):
+    """A fused human sample: keypoints [m] and the wall-clock time [s] they were measured at."""
+
+    model_config = _STRICT
+
+    human: Human
+    timestamp: float | None = Field(default=None, description="seconds since the epoch; default: received now")
+
+
+class MoveRequest(BaseModel):
+    """Move the tool to ``goal`` [m] around the human, replanning as the human moves."""
+
+    model_config = _STRICT
+
+    goal: Vec3
+
+    @field_validator("goal")
+    @classmethod
+    def _inside_box(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        return PlanRequest._inside_box(v)
+
+
+class MoveStatus(BaseModel):
+    """State of one move: planning, moving, stopped (protective stop), done or failed."""
+
+    id: int
+    state: str
+    goal: Vec3
+    planner: str
+    replans: int
+    reason: str
+    created: float
+    finished: float | None

@@ -83,6 +83,11 @@ class Envelope:
         """The same envelope with every radius grown by ``margin`` [m]."""
         return Envelope(self.a, self.b, self.radius + margin, self.names)
 
+    def union(self, other: Envelope) -> Envelope:
+        """The envelope covering both."""
+        return Envelope(np.vstack([self.a, other.a]), np.vstack([self.b, other.b]),
+                        np.concatenate([self.radius, other.radius]), self.names + other.names)
+
     def translated(self, offset: FloatArray) -> Envelope:
         """The envelope moved by ``offset`` (3,) [m]."""
         return Envelope(self.a + offset, self.b + offset, self.radius, self.names)
@@ -142,3 +147,20 @@ def build_envelope(
             radius.append(ARM_RADIUS + max(ip, iq))
             names.append(f"{side}_{part}")
     return Envelope(np.array(a), np.array(b), np.array(radius), tuple(names))
+
+
+def predicted_envelope(
+    keypoints: Mapping[str, Sequence[float]], velocity: Mapping[str, Sequence[float]],
+    sigma: Mapping[str, float] | None, horizon: float, steps: int = 2,
+) -> Envelope:
+    """The envelope now and at ``steps`` instants up to ``horizon`` [s] ahead, keypoints moving at ``velocity`` [m/s].
+
+    Constant velocity from the recent track; the union covers where the human will be.
+    """
+    env = build_envelope(keypoints, sigma)
+    for k in range(1, steps + 1):
+        tau = horizon * k / steps
+        moved = {n: (np.asarray(p, float) + tau * np.asarray(velocity.get(n, (0.0, 0.0, 0.0)), float)).tolist()
+                 for n, p in keypoints.items()}
+        env = env.union(build_envelope(moved, sigma))
+    return env

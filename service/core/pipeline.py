@@ -13,7 +13,7 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
 import numpy as np
@@ -23,7 +23,14 @@ from .geometry import FloatArray
 from .grid import DEFAULT_GRID, Grid
 from .search import search_path
 from .smoothing import SHORTENING_WEIGHTS, shorten
-from .trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP, Trajectory, via_points
+from .trajectory import (
+    DEFAULT_MAX_ACCELERATION,
+    MAX_SPEED_CAP,
+    RAMP_PEAK_FACTOR,
+    Trajectory,
+    fit_from_state,
+    via_points,
+)
 from .verify import Verification, verify
 
 AUTO_MLP_CANDIDATES = 2  # learned proposals tried by auto before search (forced mlp tries all) [-]
@@ -223,10 +230,53 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
             return _failure(PlanStatus.NO_SAFE_PATH, "no waypoint proposal of the model verified", timer, t_start)
     found = search_path(problem.start, problem.goal, env, problem.clearance, problem.grid)
     t = timer.add("search", t)
-    if found.waypoints is None:
-        return _failure(PlanStatus.NO_SAFE_PATH, found.reason, timer, t_start)
-    r = realise(problem, found.waypoints)
+    r = realise(problem, found.waypoints) if found.waypoints is not None else None
     t = timer.add("realise", t)
-    if r is None:
-        return _failure(PlanStatus.NO_SAFE_PATH, "searched path did not verify as a trajectory", timer, t_start)
-    return done("search", r, found.waypoints)
+    if r is not None and found.waypoints is not None:
+        return done("search", r, found.waypoints)
+    if _moving(problem):
+        braked = _after_braking(problem, strategy, proposer)
+        if braked is not None:
+            timer.add("braking", t)
+            timer.add("total", t_start)
+            return replace(braked, timings_us=timer.us)
+    reason = found.reason if found.waypoints is None else "searched path did not verify as a trajectory"
+    return _failure(PlanStatus.NO_SAFE_PATH, reason, timer, t_start)
+
+
+def _moving(problem: PlanProblem) -> bool:
+    return bool(np.linalg.norm(problem.start_velocity) > 1e-9 or np.linalg.norm(problem.start_acceleration) > 1e-9)
+
+
+def _after_braking(problem: PlanProblem, strategy: str, proposer: WaypointProposer | None) -> PlanResult | None:
+    """Brake to rest along the current motion, then plan from there; the whole is verified.
+
+    The fallback of a replan in motion, when no trajectory can turn away from the state
+    the tool is in: velocity and acceleration stay continuous, and the tool stops on its
+    way rather than in a protective stop.
+    """
+    v0 = np.asarray(problem.start_velocity, dtype=float)
+    speed = float(np.linalg.norm(v0))
+    t_brake = max(RAMP_PEAK_FACTOR * speed / problem.max_acceleration, 0.05)
+    p_stop = problem.start + 0.5 * v0 * t_brake
+    if not problem.grid.contains(p_stop):
+        return None
+    zero = np.zeros(3)
+    brake = fit_from_state(
+        [(problem.start, v0, np.asarray(problem.start_acceleration, float)), (p_stop, zero, zero)], [t_brake],
+        problem.max_speed, problem.max_acceleration,
+    )
+    rest = replace(problem, start=p_stop, start_velocity=zero, start_acceleration=zero)
+    inner = plan(rest, strategy, proposer)
+    if not inner.ok or inner.trajectory is None:
+        return None
+    whole = brake.then(inner.trajectory)
+    ver = verify(
+        whole, problem.envelope, problem.clearance, problem.grid.box_lo, problem.grid.box_hi, problem.max_speed,
+        problem.max_acceleration, problem.start, problem.goal, problem.start_velocity,
+    )
+    if not ver.ok:
+        return None
+    return replace(inner, trajectory=whole, verification=ver, reason="ok (braked to rest first)",
+                   waypoints=np.vstack([p_stop, inner.waypoints]),
+                   path_length=whole.path_length(), path_length_unoptimized=inner.path_length_unoptimized)

@@ -110,6 +110,11 @@ class Trajectory:
             t = np.append(t, self.duration)
         return np.asarray(t, dtype=float)
 
+    def then(self, other: Trajectory) -> Trajectory:
+        """The trajectory followed by ``other`` (which should start where and how it ends)."""
+        return Trajectory(np.concatenate([self.t0, other.t0 + self.duration]), np.concatenate([self.T, other.T]),
+                          np.concatenate([self.coeffs, other.coeffs]))
+
     def scaled(self, k: float) -> Trajectory:
         """The same path run ``k`` times slower (k > 1) or faster (k < 1)."""
         powers = np.power(float(k), -np.arange(6.0))
@@ -254,7 +259,7 @@ def via_points(
         # Start equals goal: one segment that comes to rest there.
         t = max(STATIONARY_DURATION, _ramp_time(float(np.linalg.norm(v0)), max_acceleration) * 2)
         ends = [(pts[0], v0, a0), (pts[0], zero, zero)]
-        return _fit_from_state(ends, [t], max_speed, max_acceleration) if moving else from_knots(ends, [t])
+        return fit_from_state(ends, [t], max_speed, max_acceleration) if moving else from_knots(ends, [t])
     edges = np.diff(pts, axis=0)
     lengths = np.linalg.norm(edges, axis=1)
     dirs = edges / lengths[:, None]
@@ -275,7 +280,7 @@ def via_points(
             knots.append((knot.p, knot.v, zero))
             durations.append(t)
     if moving:
-        return _fit_from_state(knots, durations, max_speed, max_acceleration)
+        return fit_from_state(knots, durations, max_speed, max_acceleration)
     return fit_limits(from_knots(knots, durations), max_speed, max_acceleration)
 
 
@@ -291,7 +296,7 @@ def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> T
     return traj
 
 
-def _fit_from_state(
+def fit_from_state(
     knots: list[tuple[FloatArray, FloatArray, FloatArray]], durations: list[float], max_speed: float,
     max_acceleration: float,
 ) -> Trajectory:

@@ -1,0 +1,178 @@
+"""`spader serve`: the FastAPI service of the cell, served by uvicorn.
+
+The ONNX session loads in the lifespan, the control task starts there as a named asyncio
+task and is cancelled on shutdown. Planning runs off the event loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import AsyncIterator
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request
+from fastapi.responses import Response
+from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+
+from gateway.tags import Status
+
+from .control import Controller
+from .metrics import METRICS
+from .mlp import load_or_warn
+from .planning import plan_request
+from .schema import HumanUpdate, MoveRequest, MoveStatus, PlanRequest, PlanResponse
+from .settings import Settings, get_settings
+
+log = logging.getLogger("spader.service")
+
+
+def get_controller(request: Request) -> Controller:
+    """The controller of this app (created in the lifespan)."""
+    return request.app.state.controller  # type: ignore[no-any-return]
+
+
+ControllerDep = Annotated[Controller, Depends(get_controller)]
+
+
+@contextlib.asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Load the model, start the control task; cancel it on shutdown."""
+    settings: Settings = app.dependency_overrides.get(get_settings, get_settings)()
+    model, _ = load_or_warn(settings.model) if settings.model is not None else (None, "")
+    controller = Controller(settings, model)
+    app.state.controller = controller
+    task = asyncio.create_task(controller.run(), name="control-loop")
+    try:
+        yield
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
+
+planning = APIRouter(prefix="/v1", tags=["planning"])
+cell = APIRouter(prefix="/v1", tags=["cell"])
+ops = APIRouter(tags=["operations"])
+
+
+@planning.post("/plan", response_model=PlanResponse)
+async def post_plan(req: PlanRequest, controller: ControllerDep) -> PlanResponse:
+    """The `spader plan` contract over HTTP."""
+    return await asyncio.to_thread(plan_request, req, controller.model)
+
+
+@cell.put("/human")
+async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str, Any]:
+    """A human sample; replans when clearance would be lost."""
+    stamp = update.timestamp if update.timestamp is not None else time.time()
+    controller.set_human(update.human.keypoints(), update.human.sigma, stamp)
+    METRICS.human_updates.inc()
+    replanning = controller.needs_replan(time.monotonic())
+    if replanning:
+        asyncio.get_running_loop().create_task(controller.replan("human update"), name="replan")
+    return {"accepted": True, "replanning": replanning}
+
+
+def _move_status(move: Any) -> MoveStatus:
+    return MoveStatus(id=move.id, state=move.state, goal=tuple(move.goal.tolist()), planner=move.planner,
+                      replans=move.replans, reason=move.reason, created=move.created, finished=move.finished)
+
+
+@cell.post("/moves", response_model=MoveStatus, status_code=201)
+async def post_move(req: MoveRequest, controller: ControllerDep) -> MoveStatus:
+    """Start a move to the goal; returns its id at once (poll GET /v1/moves/{id})."""
+    if controller.feedback is None:
+        raise HTTPException(503, "robot state unknown: no feedback from the controller yet")
+    move = controller.start_move(np.array(req.goal))
+    await controller.replan("new move")
+    return _move_status(move)
+
+
+@cell.get("/moves/{move_id}", response_model=MoveStatus)
+async def get_move(move_id: int, controller: ControllerDep) -> MoveStatus:
+    """State of a move."""
+    move = controller.moves.get(move_id)
+    if move is None:
+        raise HTTPException(404, f"move_id: no move {move_id}")
+    return _move_status(move)
+
+
+@cell.get("/cell")
+async def get_cell(controller: ControllerDep) -> dict[str, Any]:
+    """Robot, human, active trajectory, waypoints, separation, mode and the event history."""
+    fb = controller.feedback or {}
+    status = int(fb.get("status", 0))
+    traj = controller.traj
+    now = time.monotonic()
+    return {
+        "mode": controller.mode,
+        "last_stop_reason": controller.last_stop_reason,
+        "connected": controller.connected,
+        "heartbeat": controller.heartbeat,
+        "command_seq": controller.seq,
+        "separation": controller.separation if np.isfinite(controller.separation) else None,
+        "robot": {
+            "tool": [fb.get("tool_x"), fb.get("tool_y"), fb.get("tool_z")] if fb else None,
+            "joints": [fb.get(f"q{j}") for j in range(1, 8)] if fb else None,
+            "scan_counter": fb.get("scan_counter"),
+            "status": {s.name.lower(): bool(status & s) for s in Status},  # type: ignore[union-attr]
+            "fault_code": fb.get("fault_code"),
+            "applied_seq": fb.get("applied_seq"),
+        },
+        "commanded": controller.commanded[0].tolist() if controller.commanded is not None else None,
+        "human": controller.human,
+        "trajectory": None if traj is None else {
+            "duration": traj.duration, "elapsed": now - controller.traj_t0, "segments": traj.segments_table(),
+        },
+        "move": None if controller.move is None else _move_status(controller.move).model_dump(),
+        "events": [e.__dict__ for e in controller.events],
+    }
+
+
+@ops.get("/healthz")
+async def healthz(controller: ControllerDep) -> dict[str, Any]:
+    """Liveness and whether the controller link is up."""
+    return {"ok": True, "connected": controller.connected, "model": controller.model is not None}
+
+
+@ops.get("/metrics")
+async def metrics() -> Response:
+    """Prometheus metrics."""
+    return Response(generate_latest(METRICS.registry), media_type=CONTENT_TYPE_LATEST)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The FastAPI app; ``settings`` overrides the environment (tests)."""
+    app = FastAPI(title="SPADER Cell", version="0.1.0", lifespan=lifespan,
+                  description="Safe robot motion in a cell shared with a person. SI units, cell frame, z up.")
+    if settings is not None:
+        app.dependency_overrides[get_settings] = lambda: settings
+    for router in (planning, cell, ops):
+        app.include_router(router)
+    return app
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``spader serve``."""
+    import uvicorn
+
+    p = argparse.ArgumentParser(prog="spader serve", description=__doc__)
+    p.add_argument("--port", type=int)
+    p.add_argument("--gateway-port", type=int)
+    p.add_argument("--no-model", action="store_true")
+    a = p.parse_args(argv)
+    over: dict[str, Any] = {}
+    if a.port is not None:
+        over["port"] = a.port
+    if a.gateway_port is not None:
+        over["gateway_port"] = a.gateway_port
+    if a.no_model:
+        over["model"] = None
+    settings = Settings(**over)
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+    return 0

@@ -1,0 +1,259 @@
+"""The cell controller: the 100 Hz control task, replanning on human updates, protective stops.
+
+Every tick it samples the active trajectory at the current time, writes the whole setpoint
+block in one Modbus request (heartbeat +1; command sequence +1 when the setpoint changes)
+and reads the feedback block. Every human update is checked against what is left of the
+trajectory; when clearance would be lost it replans from the commanded position, velocity
+and acceleration a little ahead (so the switch is continuous), with the learned planner
+first and search behind it. When no safe trajectory exists it commands a protective stop
+and resumes by itself as soon as one does.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymodbus.client import AsyncModbusTcpClient
+
+from gateway import codec, tags
+from gateway.tags import CommandMode, Status
+
+from .core.envelope import Envelope, predicted_envelope
+from .core.geometry import FloatArray
+from .core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
+from .core.trajectory import Trajectory
+from .metrics import METRICS
+from .settings import Settings
+
+log = logging.getLogger("spader.control")
+
+REPLAN_LEAD_TICKS = 3  # a replan starts this many ticks ahead of now, on the old trajectory [-]
+VELOCITY_SMOOTHING = 0.5  # weight of the newest sample in the keypoint velocity estimate [-]
+CHECK_PERIOD = 0.02  # sampling of the remaining trajectory in the clearance check [s]
+
+
+@dataclass
+class Move:
+    """One commanded move and what happened to it."""
+
+    id: int
+    goal: FloatArray
+    state: str = "planning"  # planning, moving, stopped, done, failed
+    planner: str = "none"
+    reason: str = ""
+    replans: int = 0
+    created: float = field(default_factory=time.time)
+    finished: float | None = None
+
+
+@dataclass
+class Event:
+    """A replan or stop: when, where the tool was, why, and the new waypoints."""
+
+    t: float
+    kind: str
+    position: list[float]
+    reason: str
+    planner: str = "none"
+    waypoints: list[list[float]] = field(default_factory=list)
+    human: dict | None = None
+
+
+class Controller:
+    """State of the cell as the service sees it, and the control task."""
+
+    def __init__(self, settings: Settings, model: WaypointProposer | None) -> None:
+        self.settings = settings
+        self.model = model
+        self.mode = "idle"  # idle, moving, stopped
+        self.envelope: Envelope = Envelope.empty()
+        self.human: dict | None = None
+        self.human_time: float | None = None
+        self.human_velocity: dict[str, np.ndarray] = {}
+        self.feedback: dict[str, float] | None = None
+        self.commanded: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self.traj: Trajectory | None = None
+        self.traj_t0 = 0.0  # monotonic time of trajectory time 0 [s]
+        self.move: Move | None = None
+        self.moves: dict[int, Move] = {}
+        self.events: list[Event] = []
+        self.heartbeat = 0
+        self.seq = 0
+        self.last_setpoint: FloatArray | None = None
+        self.last_stop_reason = ""
+        self.separation = float("inf")
+        self._ids = itertools.count(1)
+        self._replanning = False
+        self.connected = False
+
+    # ------------------------------------------------------------------ inputs
+    def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
+        """Accept a validated human update [m]; the envelope covers the motion predicted from the track."""
+        velocity: dict[str, np.ndarray] = {}
+        prev, prev_t = (self.human or {}).get("keypoints"), self.human_time
+        if prev is not None and prev_t is not None and stamp > prev_t:
+            dt = stamp - prev_t
+            for name, p in keypoints.items():
+                if name in prev:
+                    raw = (np.asarray(p) - np.asarray(prev[name])) / dt
+                    old = self.human_velocity.get(name, raw)
+                    velocity[name] = VELOCITY_SMOOTHING * raw + (1 - VELOCITY_SMOOTHING) * old
+        self.human_velocity = velocity
+        self.envelope = predicted_envelope(keypoints, velocity, sigma, self.settings.prediction_horizon)
+        self.human = {"keypoints": keypoints, "sigma": sigma}
+        self.human_time = stamp
+
+    def start_move(self, goal: FloatArray) -> Move:
+        """Create a move to ``goal`` [m]; it is planned by ``replan``."""
+        move = Move(next(self._ids), np.asarray(goal, dtype=float))
+        self.moves[move.id] = move
+        if self.move is not None and self.move.state in ("planning", "moving", "stopped"):
+            self.move.state, self.move.reason = "failed", f"superseded by move {move.id}"
+        self.move = move
+        return move
+
+    # ------------------------------------------------------------------ planning
+    def _state_ahead(self, now: float) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """Commanded (p, v, a) a few ticks ahead and the monotonic time they belong to."""
+        lead = REPLAN_LEAD_TICKS * self.settings.tick_period
+        if self.traj is not None and self.mode == "moving":
+            t = now + lead - self.traj_t0
+            if t < self.traj.duration:
+                p, v, a = self.traj.at_time(t)
+                return p, v, a, now + lead
+        p = self.commanded[0] if self.commanded is not None else self._tool()
+        return np.asarray(p), np.zeros(3), np.zeros(3), now
+
+    def _tool(self) -> FloatArray:
+        fb = self.feedback or {}
+        return np.array([fb.get("tool_x", 0.3), fb.get("tool_y", 0.3), fb.get("tool_z", 0.3)])
+
+    def needs_replan(self, now: float) -> bool:
+        """True when what is left of the active trajectory would come closer than clearance."""
+        if self.move is None or self.move.state in ("done", "failed"):
+            return False
+        if self.mode == "stopped" or self.move.state == "planning":
+            return True
+        if self.traj is None or self.envelope.is_empty:
+            return False
+        t_now = now - self.traj_t0
+        if t_now >= self.traj.duration:
+            return False
+        t = np.arange(t_now, self.traj.duration, CHECK_PERIOD)
+        p, _, _ = self.traj.at_time(t)
+        return bool(np.min(self.envelope.distance(p)) < self.settings.clearance)
+
+    async def replan(self, reason: str) -> PlanResult | None:
+        """Plan from the commanded state ahead to the goal; adopt it, or stop; one at a time."""
+        if self._replanning or self.move is None:
+            return None
+        self._replanning = True
+        try:
+            now = time.monotonic()
+            p, v, a, t_switch = self._state_ahead(now)
+            problem = PlanProblem(
+                start=np.clip(p, self.settings.box_lo, self.settings.box_hi), goal=self.move.goal,
+                envelope=self.envelope, clearance=self.settings.clearance, start_velocity=v, start_acceleration=a,
+            )
+            t0 = time.perf_counter()
+            result = await asyncio.to_thread(plan, problem, "auto", self.model)
+            METRICS.plan_seconds.observe(time.perf_counter() - t0)
+            move = self.move
+            if result.ok and result.trajectory is not None:
+                first = move.state == "planning"
+                self.traj, self.traj_t0 = result.trajectory, t_switch
+                self.mode = "moving"
+                move.state, move.planner = "moving", result.planner
+                if not first:
+                    move.replans += 1
+                    METRICS.replans.inc()
+                self.events.append(Event(time.time(), "plan" if first else "replan", p.tolist(), reason,
+                                         result.planner, result.waypoints.tolist(), self.human))
+                log.info("%s (%s): %s, %d waypoints, %.2f s", "plan" if first else "replan", reason,
+                         result.planner, len(result.waypoints), result.trajectory.duration)
+            else:
+                self.protective_stop(f"no safe trajectory: {result.reason}")
+                move.state = "stopped"
+            return result
+        finally:
+            self._replanning = False
+
+    def protective_stop(self, reason: str) -> None:
+        """Hold the arm where it is now and remember why."""
+        if self.mode != "stopped":
+            METRICS.protective_stops.inc()
+            self.events.append(Event(time.time(), "stop", self._tool().tolist(), reason, human=self.human))
+            log.warning("protective stop: %s", reason)
+        self.mode = "stopped"
+        self.traj = None
+        self.last_stop_reason = reason
+        self.commanded = (self._tool(), np.zeros(3), np.zeros(3))
+
+    # ------------------------------------------------------------------ the control task
+    def setpoint(self, now: float) -> tuple[dict[str, float], bool]:
+        """The setpoint block for this tick, and whether it changed."""
+        if self.commanded is None:
+            self.commanded = (self._tool(), np.zeros(3), np.zeros(3))
+        if self.mode == "moving" and self.traj is not None:
+            t = now - self.traj_t0
+            p, v, a = self.traj.at_time(t)
+            self.commanded = (p, v, a)
+            if t >= self.traj.duration:
+                fb = self.feedback or {}
+                if int(fb.get("status", 0)) & Status.AT_TARGET and self.move is not None:
+                    self.move.state, self.move.finished = "done", time.time()
+                    self.mode, self.traj = "idle", None
+                    self.commanded = (p, np.zeros(3), np.zeros(3))
+        p, v, a = self.commanded
+        self.separation = float(self.envelope.distance(p)) if not self.envelope.is_empty else float("inf")
+        mode = {"moving": CommandMode.RUN, "stopped": CommandMode.PROTECTIVE_STOP}.get(self.mode, CommandMode.HOLD)
+        changed = self.last_setpoint is None or not np.array_equal(self.last_setpoint, p)
+        if changed:
+            self.seq = (self.seq + 1) & 0xFFFF
+            self.last_setpoint = np.array(p)
+        block = {
+            "heartbeat": self.heartbeat, "command_seq": self.seq, "command_mode": int(mode),
+            "speed_override": 1.0, "min_separation": min(self.separation, 10.0),
+        }
+        for name, vec in (("setpoint", p), ("setpoint_v", v), ("setpoint_a", a)):
+            block.update({f"{name}_{ax}": float(vec[k]) for k, ax in enumerate("xyz")})
+        return block, changed
+
+    async def run(self) -> None:
+        """The control task: one tick every ``tick_period`` until cancelled."""
+        s = self.settings
+        client = AsyncModbusTcpClient(s.gateway_host, port=s.gateway_port, source_address=(s.source_address, 0),
+                                      timeout=0.5, retries=0, reconnect_delay=0.1, reconnect_delay_max=2.0)
+        next_t = time.monotonic()
+        try:
+            while True:
+                now = time.monotonic()
+                METRICS.tick_lateness.observe(max(0.0, now - next_t))
+                if not client.connected:
+                    self.connected = await client.connect()
+                if client.connected:
+                    r = await client.read_input_registers(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT,
+                                                          device_id=tags.DEVICE_ID)
+                    if not r.isError():
+                        self.feedback = codec.decode_feedback(r.registers)
+                    if self.feedback is not None:  # nothing is commanded before the arm's position is known
+                        self.heartbeat = (self.heartbeat + 1) & 0xFFFF
+                        block, _ = self.setpoint(time.monotonic())
+                        await client.write_registers(tags.SETPOINT_HR, codec.encode_setpoints(block),
+                                                     device_id=tags.DEVICE_ID)
+                        METRICS.separation.set(min(self.separation, 10.0))
+                        METRICS.heartbeat.set(self.heartbeat)
+                self.connected = bool(client.connected)
+                METRICS.ticks.inc()
+                next_t += s.tick_period
+                delay = next_t - time.monotonic()
+                if delay < -s.tick_period:  # missed ticks: do not try to catch up
+                    next_t = time.monotonic()
+                await asyncio.sleep(max(0.0, delay))
+        finally:
+            client.close()

@@ -1,0 +1,57 @@
+"""Settings of the service process (environment prefix ``SPADER_``), validated at start-up."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from models import SHIPPED_MODEL
+
+from .core.envelope import DEFAULT_CLEARANCE
+from .core.grid import DEFAULT_GRID
+
+FLANGE_RADIUS = 0.05  # radius of the arm's last link around the tool point [m]
+
+
+class Settings(BaseSettings):
+    """Everything the service is configured with; SI units."""
+
+    model_config = SettingsConfigDict(env_prefix="SPADER_")
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    gateway_host: str = "127.0.0.1"
+    gateway_port: int = 5020
+    source_address: str = "127.0.0.2"  # the service's identity towards the gateway
+    tick_period: float = Field(default=0.01, gt=0.0, le=0.1)  # control task period [s]
+    # The tool point keeps this from the envelope: the contract's 0.05 m plus the iiwa flange radius.
+    clearance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS, ge=0.0, le=0.5)  # [m]
+    prediction_horizon: float = Field(default=0.3, ge=0.0, le=2.0)  # human motion predicted this far [s]
+    model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
+
+    @field_validator("port", "gateway_port")
+    @classmethod
+    def _port(cls, v: int) -> int:
+        if not 0 <= v <= 65535:
+            raise ValueError(f"port {v} is not in 0..65535")
+        return v
+
+    @property
+    def box_lo(self) -> np.ndarray:
+        """Lower corner of the workspace box [m]."""
+        return DEFAULT_GRID.box_lo
+
+    @property
+    def box_hi(self) -> np.ndarray:
+        """Upper corner of the workspace box [m]."""
+        return DEFAULT_GRID.box_hi
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings (a cached dependency that tests override)."""
+    return Settings()

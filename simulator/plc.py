@@ -1,0 +1,256 @@
+"""`spader plc`: the PLC emulator and its plant, a pybullet KUKA iiwa.
+
+Every scan (default 10 ms) it reads the setpoint block in one request, applies the
+controller's own rules, drives the arm and writes the feedback block in one request:
+
+* communication watchdog: if the service heartbeat has not changed for ``watchdog``
+  (default 100 ms) the arm holds in a protective stop with the watchdog bit set, until
+  the heartbeat resumes *and* a new command sequence arrives;
+* setpoints that are not finite, outside the workspace box or beyond the speed cap are
+  rejected: the setpoint-rejected bit and a fault code are set and the arm holds;
+* mode 0 holds, 2 is a protective stop (hold), 1 follows the position setpoint by inverse
+  kinematics to joint targets;
+* a setpoint block is applied once per command sequence.
+
+With ``--scenario`` the operator's ground truth is in the same world as capsules and each
+scan records the true minimum distance between every arm link and the human.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydantic_settings import BaseSettings, SettingsConfigDict
+from pymodbus.client import AsyncModbusTcpClient
+
+from gateway import codec, tags
+from gateway.tags import CommandMode, Fault, Status
+from service.core.envelope import build_envelope
+from service.core.grid import DEFAULT_GRID
+from service.core.trajectory import MAX_SPEED_CAP
+
+from .scenarios import SCENARIOS
+from .world import CellWorld
+
+log = logging.getLogger("spader.plc")
+
+BOX_TOLERANCE = 0.005  # setpoints this far outside the box are still accepted [m]
+SPEED_TOLERANCE = 1.02  # setpoint speed accepted up to this share of the cap [-]
+AT_TARGET = 0.002  # tool within this of the setpoint, at rest, is at target [m]
+
+
+class PlcSettings(BaseSettings):
+    """Settings of the PLC emulator (environment prefix ``SPADER_PLC_``)."""
+
+    model_config = SettingsConfigDict(env_prefix="SPADER_PLC_")
+
+    gateway_host: str = "127.0.0.1"
+    gateway_port: int = 5020
+    source_address: str = "127.0.0.3"
+    scan_period: float = 0.01  # [s]
+    watchdog: float = 0.1  # [s]
+    start: tuple[float, float, float] = (0.1, 0.1, 0.5)  # tool position at power-up [m]
+    scenario: str | None = None
+    t0: float | None = None  # wall-clock time [s] at which the scenario clock is 0
+    record: Path | None = None  # JSON Lines, one row per scan
+    gui: bool = False
+
+
+@dataclass
+class Plc:
+    """The emulator's state between scans."""
+
+    settings: PlcSettings
+    world: CellWorld
+    scan: int = 0
+    tripped: bool = True  # at power-up nothing moves until a heartbeat and a command arrive
+    trip_seq: int = 0  # a new command sequence (not the power-up 0) is needed to run
+    last_hb: int = -1
+    last_hb_change: float = field(default_factory=time.monotonic)
+    applied_seq: int = -1
+    q_hold: np.ndarray | None = None
+    target: np.ndarray | None = None
+    ik_target: np.ndarray | None = None  # the speed-limited point the arm is driven to [m]
+    status: int = 0
+    fault: int = 0
+    records: list[dict] = field(default_factory=list)
+
+
+def build_plc(settings: PlcSettings) -> Plc:
+    """The arm placed at the start position, tripped until the service speaks."""
+    world = CellWorld.create(settings.scan_period, settings.gui)
+    world.reset_tool(np.array(settings.start))
+    return Plc(settings, world, q_hold=world.joints())
+
+
+def check_setpoint(sp: dict[str, float]) -> Fault:
+    """The controller's own validation of a setpoint block."""
+    p = np.array([sp["setpoint_x"], sp["setpoint_y"], sp["setpoint_z"]])
+    v = np.array([sp["setpoint_v_x"], sp["setpoint_v_y"], sp["setpoint_v_z"]])
+    values = [sp[t.name] for t in tags.SETPOINT_TAGS]
+    if not all(math.isfinite(x) for x in values):
+        return Fault.SETPOINT_NOT_FINITE
+    if np.any(p < DEFAULT_GRID.box_lo - BOX_TOLERANCE) or np.any(p > DEFAULT_GRID.box_hi + BOX_TOLERANCE):
+        return Fault.SETPOINT_OUTSIDE_BOX
+    if float(np.linalg.norm(v)) > MAX_SPEED_CAP * SPEED_TOLERANCE:
+        return Fault.SETPOINT_OVER_SPEED
+    return Fault.NONE
+
+
+def scan_logic(plc: Plc, sp: dict[str, float], now: float) -> np.ndarray:
+    """One scan of the controller rules; returns the joint targets [rad]."""
+    hb, seq, mode = int(sp["heartbeat"]), int(sp["command_seq"]), int(sp["command_mode"])
+    if hb != plc.last_hb:
+        plc.last_hb, plc.last_hb_change = hb, now
+    w = plc.world
+    status = 0
+    if now - plc.last_hb_change > plc.settings.watchdog and not plc.tripped:
+        plc.tripped, plc.trip_seq = True, seq
+        plc.fault = Fault.WATCHDOG
+        log.warning("watchdog tripped: heartbeat silent for %.0f ms", (now - plc.last_hb_change) * 1e3)
+    if plc.tripped and now - plc.last_hb_change <= plc.settings.watchdog and seq != plc.trip_seq:
+        plc.tripped = False
+        plc.fault = Fault.NONE
+        log.info("watchdog cleared: heartbeat back and new command sequence %d", seq)
+    hold = True
+    if plc.tripped:
+        status |= Status.PROTECTIVE_STOP | Status.WATCHDOG_TRIPPED
+    elif mode == CommandMode.PROTECTIVE_STOP:
+        status |= Status.PROTECTIVE_STOP
+        plc.fault = Fault.COMMANDED_STOP
+    elif mode == CommandMode.RUN:
+        fault = check_setpoint(sp)
+        if fault != Fault.NONE:
+            status |= Status.SETPOINT_REJECTED
+            plc.fault = fault
+        else:
+            plc.fault = Fault.NONE
+            if seq != plc.applied_seq:
+                plc.target = np.array([sp["setpoint_x"], sp["setpoint_y"], sp["setpoint_z"]])
+                plc.applied_seq = seq
+            hold = plc.target is None
+            status |= Status.RUNNING
+    else:
+        plc.fault = Fault.NONE
+    if hold:
+        if plc.q_hold is None:
+            plc.q_hold = w.joints()
+        plc.ik_target = None
+        q = plc.q_hold
+    else:
+        plc.q_hold = None
+        # The controller's own speed limit: the IK target moves at most the capped speed per scan.
+        here = plc.ik_target if plc.ik_target is not None else w.tool()
+        step = plc.target - here
+        limit = MAX_SPEED_CAP * plc.settings.scan_period
+        n = float(np.linalg.norm(step))
+        plc.ik_target = here + (step * (limit / n) if n > limit else step)
+        q = w.solve_ik(plc.ik_target)
+    if plc.target is not None and float(np.linalg.norm(w.tool() - plc.target)) < AT_TARGET:
+        status |= Status.AT_TARGET
+    plc.status = int(status)
+    return q
+
+
+def feedback(plc: Plc) -> dict[str, float]:
+    """The feedback block in SI units."""
+    w = plc.world
+    tool, q = w.tool(), w.joints()
+    fb = {"scan_counter": plc.scan & 0xFFFF, "status": plc.status, "applied_seq": max(plc.applied_seq, 0),
+          "fault_code": int(plc.fault), "tool_x": tool[0], "tool_y": tool[1], "tool_z": tool[2]}
+    fb.update({f"q{j + 1}": float(q[j]) for j in range(7)})
+    return fb
+
+
+async def run_plc(plc: Plc) -> None:
+    """Scan until cancelled; reconnects to the gateway with backoff, holding the arm meanwhile."""
+    s = plc.settings
+    scenario = SCENARIOS[s.scenario] if s.scenario else None
+    client = AsyncModbusTcpClient(s.gateway_host, port=s.gateway_port, source_address=(s.source_address, 0),
+                                  timeout=0.5, retries=0, reconnect_delay=0.1, reconnect_delay_max=2.0)
+    next_t = time.monotonic()
+    try:
+        while True:
+            now = time.monotonic()
+            if not client.connected:
+                await client.connect()
+            sp = None
+            if client.connected:
+                r = await client.read_holding_registers(tags.SETPOINT_HR, count=tags.SETPOINT_COUNT,
+                                                        device_id=tags.DEVICE_ID)
+                if not r.isError():
+                    sp = codec.decode_setpoints(r.registers)
+            if sp is None:  # link down: the heartbeat cannot be seen, the watchdog decides
+                sp = {t.name: 0.0 for t in tags.SETPOINT_TAGS}
+                sp["heartbeat"] = float(plc.last_hb)
+            q = scan_logic(plc, sp, now)
+            distance = math.inf
+            if scenario is not None and s.t0 is not None:
+                plc.world.set_human(build_envelope(scenario.human_at(time.time() - s.t0)))
+            plc.world.drive(q)
+            if scenario is not None:
+                distance = plc.world.human_distance()
+            plc.scan += 1
+            fb = feedback(plc)
+            if client.connected:
+                await client.write_registers(tags.FEEDBACK_HR, codec.encode_feedback(fb), device_id=tags.DEVICE_ID)
+            if s.record is not None:
+                plc.records.append({"t": time.time(), "sim_t": plc.scan * s.scan_period, "scan": plc.scan,
+                                    "status": plc.status, "fault": int(plc.fault),
+                                    "tool": [fb["tool_x"], fb["tool_y"], fb["tool_z"]],
+                                    "setpoint": [sp["setpoint_x"], sp["setpoint_y"], sp["setpoint_z"]],
+                                    "setpoint_v": [sp["setpoint_v_x"], sp["setpoint_v_y"], sp["setpoint_v_z"]],
+                                    "setpoint_a": [sp["setpoint_a_x"], sp["setpoint_a_y"], sp["setpoint_a_z"]],
+                                    "human_distance": distance, "lateness": time.monotonic() - next_t})
+            next_t += s.scan_period
+            await asyncio.sleep(max(0.0, next_t - time.monotonic()))
+    finally:
+        client.close()
+        if s.record is not None:
+            s.record.parent.mkdir(parents=True, exist_ok=True)
+            with s.record.open("w") as f:
+                for row in plc.records:
+                    f.write(json.dumps(row) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``spader plc``."""
+    p = argparse.ArgumentParser(prog="spader plc", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--gateway-port", type=int)
+    p.add_argument("--scenario", choices=sorted(SCENARIOS))
+    p.add_argument("--t0", type=float, help="wall-clock time of scenario time 0 [s since the epoch]")
+    p.add_argument("--start", help="tool position at power-up, x,y,z [m]")
+    p.add_argument("--record", type=Path, help="write one JSON line per scan here at the end")
+    p.add_argument("--gui", action="store_true")
+    a = p.parse_args(argv)
+    over: dict = {}
+    for key in ("gateway_port", "scenario", "t0", "record"):
+        if getattr(a, key) is not None:
+            over[key] = getattr(a, key)
+    if a.start:
+        over["start"] = tuple(float(v) for v in a.start.split(","))
+    if a.scenario and not a.start:
+        over["start"] = SCENARIOS[a.scenario].start
+    if a.gui:
+        over["gui"] = True
+    plc = build_plc(PlcSettings(**over))
+    loop = asyncio.new_event_loop()
+    task = loop.create_task(run_plc(plc), name="plc-scan")
+    import signal
+
+    loop.add_signal_handler(signal.SIGTERM, task.cancel)
+    with contextlib.suppress(asyncio.CancelledError, KeyboardInterrupt):
+        loop.run_until_complete(task)
+    loop.close()
+    plc.world.close()
+    return 0

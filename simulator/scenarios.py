@@ -1,0 +1,74 @@
+"""Scripted operator motions: the paper's static cases (Fig. 12, 13, 15) and its dynamic one (Fig. 17).
+
+A scenario is the robot's move (start, goal [m]) and the operator's head and wrists as a
+function of time [s] since the scenario clock started. Between key poses the hands move
+with a smoothstep at human speed, so the service sees the track as the sensors would.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+Pose = dict[str, tuple[float, float, float]]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Robot move and operator key poses: ``keys`` is a list of (time [s], pose), times increasing."""
+
+    name: str
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    keys: tuple[tuple[float, Pose], ...]
+    move_at: float = 0.5  # scenario time at which the move is commanded [s]
+    transition: float = 0.6  # time a hand takes from one key pose to the next [s]
+    duration: float = 20.0  # the scenario ends at the latest here [s]
+
+    def human_at(self, t: float) -> Pose:
+        """Head and wrists [m] at scenario time ``t`` [s]."""
+        keys = self.keys
+        if t <= keys[0][0]:
+            return dict(keys[0][1])
+        for (_t0, p0), (t1, p1) in zip(keys[:-1], keys[1:], strict=True):
+            if t < t1:
+                # hold p0, then move to p1 during the last ``transition`` seconds before t1
+                s = np.clip((t - (t1 - self.transition)) / self.transition, 0.0, 1.0)
+                s = s * s * (3 - 2 * s)
+                return {k: tuple(float(v) for v in (1 - s) * np.array(p0[k]) + s * np.array(p1[k])) for k in p0}
+        return dict(keys[-1][1])
+
+
+_HEAD = (0.22, 0.7, 0.62)  # operator standing at the cell's y+ side
+_REST_LEFT = (0.3, 0.66, 0.2)
+_REST_RIGHT = (0.05, 0.62, 0.12)
+
+FIG17 = Scenario(
+    "fig17",
+    start=(0.1, 0.1, 0.5),
+    goal=(0.5, 0.4, 0.3),
+    keys=(
+        (0.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}),
+        # first: the left hand reaches under the path ahead of the tool (the arm comes from above)
+        (1.4, {"head": _HEAD, "left_wrist": (0.27, 0.24, 0.3), "right_wrist": _REST_RIGHT}),
+        # second: the right hand comes in further along, the left one withdraws
+        (3.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": (0.35, 0.3, 0.2)}),
+        (20.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": (0.35, 0.3, 0.2)}),
+    ),
+)
+
+FIG12 = Scenario(
+    "fig12", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.3),
+    keys=((0.0, {"head": (0.25, 0.6, 0.62), "left_wrist": (0.3, 0.25, 0.4), "right_wrist": (0.1, 0.45, 0.25)}),),
+)
+FIG13 = Scenario(
+    "fig13", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.4),
+    keys=((0.0, {"head": (0.3, 0.62, 0.6), "left_wrist": (0.3, 0.22, 0.45), "right_wrist": (0.42, 0.3, 0.3)}),),
+)
+FIG15 = Scenario(
+    "fig15", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.3),
+    keys=((0.0, {"head": (0.2, 0.62, 0.6), "left_wrist": (0.28, 0.3, 0.5), "right_wrist": (0.1, 0.45, 0.2)}),),
+)
+
+SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15)}

@@ -1,0 +1,137 @@
+"""The pybullet world of the cell: a KUKA iiwa driven by joint motors, and the operator as capsules.
+
+One physics client (DIRECT unless ``gui``), its id passed to every call; an explicit fixed
+time step. The cell frame is the world frame (SI units, z up); the arm stands outside the
+workspace box on its y- side so that the whole box is reachable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+import pybullet_data
+
+from service.core.envelope import Envelope
+
+ARM_BASE = (0.3, -0.25, 0.0)  # iiwa base in the cell frame [m]
+TOOL_LINK = 6  # the flange link of kuka_iiwa/model.urdf
+REST_POSE = (0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0)  # initial joint angles [rad]
+SUBSTEPS = 4  # physics steps per PLC scan [-]
+MOTOR_FORCE = 400.0  # joint motor force limit [N m]
+IK_PASSES = 3  # refinement passes of the position-only inverse kinematics [-]
+
+
+@dataclass
+class CellWorld:
+    """The physics client, the arm and the human capsule bodies."""
+
+    client: int
+    arm: int
+    n_joints: int
+    lower: list[float]
+    upper: list[float]
+    human_bodies: list[int]
+
+    @staticmethod
+    def create(scan_period: float = 0.01, gui: bool = False) -> CellWorld:
+        """Connect a physics client and load the arm at its rest pose."""
+        cid = pb.connect(pb.GUI if gui else pb.DIRECT)
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
+        pb.setTimeStep(scan_period / SUBSTEPS, physicsClientId=cid)
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        arm = pb.loadURDF("kuka_iiwa/model.urdf", ARM_BASE, useFixedBase=True, physicsClientId=cid)
+        n = pb.getNumJoints(arm, physicsClientId=cid)
+        lower = [pb.getJointInfo(arm, j, physicsClientId=cid)[8] for j in range(n)]
+        upper = [pb.getJointInfo(arm, j, physicsClientId=cid)[9] for j in range(n)]
+        for j in range(n):
+            pb.resetJointState(arm, j, REST_POSE[j], physicsClientId=cid)
+        return CellWorld(cid, arm, n, lower, upper, [])
+
+    def close(self) -> None:
+        """Disconnect the physics client."""
+        pb.disconnect(physicsClientId=self.client)
+
+    def joints(self) -> np.ndarray:
+        """Joint angles q1..q7 [rad]."""
+        return np.array([pb.getJointState(self.arm, j, physicsClientId=self.client)[0] for j in range(self.n_joints)])
+
+    def tool(self) -> np.ndarray:
+        """Tool (flange) position [m] in the cell frame."""
+        return np.array(pb.getLinkState(self.arm, TOOL_LINK, computeForwardKinematics=True,
+                                        physicsClientId=self.client)[4])
+
+    def solve_ik(self, target: np.ndarray) -> np.ndarray:
+        """Joint angles [rad] placing the tool at ``target`` [m], seeded from the current pose."""
+        q_now = self.joints()
+        q = q_now
+        ranges = [u - lo for lo, u in zip(self.lower, self.upper, strict=True)]
+        for _ in range(IK_PASSES):
+            q = np.array(pb.calculateInverseKinematics(
+                self.arm, TOOL_LINK, [float(v) for v in target], lowerLimits=self.lower, upperLimits=self.upper,
+                jointRanges=ranges, restPoses=list(q), maxNumIterations=50, residualThreshold=1e-5,
+                physicsClientId=self.client,
+            ))
+        return q
+
+    def reset_tool(self, target: np.ndarray) -> None:
+        """Place the arm with the tool at ``target`` at once (start-up), by IK from the rest pose."""
+        for _ in range(5):
+            q = self.solve_ik(target)
+            for j in range(self.n_joints):
+                pb.resetJointState(self.arm, j, float(q[j]), physicsClientId=self.client)
+
+    def drive(self, q_target: np.ndarray) -> None:
+        """One scan: joint motors towards ``q_target`` [rad], then the physics substeps."""
+        pb.setJointMotorControlArray(
+            self.arm, list(range(self.n_joints)), pb.POSITION_CONTROL, targetPositions=[float(v) for v in q_target],
+            forces=[MOTOR_FORCE] * self.n_joints, physicsClientId=self.client,
+        )
+        for _ in range(SUBSTEPS):
+            pb.stepSimulation(physicsClientId=self.client)
+
+    def set_human(self, envelope: Envelope) -> None:
+        """Move (or create) the human capsule bodies to ``envelope``'s capsules (collision only)."""
+        while len(self.human_bodies) < len(envelope.names):
+            self.human_bodies.append(-1)
+        for k, (a, b, r) in enumerate(zip(envelope.a, envelope.b, envelope.radius, strict=True)):
+            length = float(np.linalg.norm(b - a))
+            if self.human_bodies[k] >= 0:
+                pb.removeBody(self.human_bodies[k], physicsClientId=self.client)
+            if length < 1e-6:
+                shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(r), physicsClientId=self.client)
+                orn = (0.0, 0.0, 0.0, 1.0)
+            else:
+                shape = pb.createCollisionShape(pb.GEOM_CAPSULE, radius=float(r), height=length,
+                                                physicsClientId=self.client)
+                orn = _z_to(b - a)
+            body = pb.createMultiBody(0, shape, -1, [float(v) for v in (a + b) / 2], orn, physicsClientId=self.client)
+            # The human is measured, not felt: no contact forces on the arm, distances still queried.
+            for j in range(-1, self.n_joints):
+                pb.setCollisionFilterPair(self.arm, body, j, -1, 0, physicsClientId=self.client)
+            self.human_bodies[k] = body
+
+    def human_distance(self, max_distance: float = 2.0) -> float:
+        """True minimum distance [m] between any arm link and any human body (getClosestPoints)."""
+        best = max_distance
+        for body in self.human_bodies:
+            if body < 0:
+                continue
+            for pt in pb.getClosestPoints(self.arm, body, max_distance, physicsClientId=self.client):
+                best = min(best, float(pt[8]))
+        return best
+
+
+def _z_to(direction: np.ndarray) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) rotating the z axis onto ``direction``."""
+    z = np.array([0.0, 0.0, 1.0])
+    d = direction / np.linalg.norm(direction)
+    axis = np.cross(z, d)
+    s = float(np.linalg.norm(axis))
+    c = float(z @ d)
+    if s < 1e-9:
+        return (0.0, 0.0, 0.0, 1.0) if c > 0 else (1.0, 0.0, 0.0, 0.0)
+    axis /= s
+    half = np.arctan2(s, c) / 2
+    return (*[float(v) for v in axis * np.sin(half)], float(np.cos(half)))  # type: ignore[return-value]
