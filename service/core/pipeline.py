@@ -28,7 +28,7 @@ from .trajectory import (
     MAX_SPEED_CAP,
     RAMP_PEAK_FACTOR,
     Trajectory,
-    fit_from_state,
+    from_knots,
     via_points,
 )
 from .verify import Verification, verify
@@ -256,16 +256,21 @@ def _after_braking(problem: PlanProblem, strategy: str, proposer: WaypointPropos
     way rather than in a protective stop.
     """
     v0 = np.asarray(problem.start_velocity, dtype=float)
-    speed = float(np.linalg.norm(v0))
-    t_brake = max(RAMP_PEAK_FACTOR * speed / problem.max_acceleration, 0.05)
-    p_stop = problem.start + 0.5 * v0 * t_brake
-    if not problem.grid.contains(p_stop):
-        return None
+    a0 = np.asarray(problem.start_acceleration, dtype=float)
     zero = np.zeros(3)
-    brake = fit_from_state(
-        [(problem.start, v0, np.asarray(problem.start_acceleration, float)), (p_stop, zero, zero)], [t_brake],
-        problem.max_speed, problem.max_acceleration,
-    )
+    # Velocity cubic in time from (v0, a0) to rest over T: it stops at p0 + v0 T / 2 + a0 T^2 / 12.
+    t_brake = max(RAMP_PEAK_FACTOR * float(np.linalg.norm(v0)) / problem.max_acceleration, 0.05)
+    brake = None
+    for _ in range(8):
+        p_stop = problem.start + 0.5 * v0 * t_brake + a0 * t_brake**2 / 12
+        candidate = from_knots([(problem.start, v0, a0), (p_stop, zero, zero)], [t_brake])
+        vpk, apk = candidate.peaks()
+        if vpk <= problem.max_speed and apk <= problem.max_acceleration:
+            brake = candidate
+            break
+        t_brake *= 1.25
+    if brake is None or not problem.grid.contains(p_stop):
+        return None
     rest = replace(problem, start=p_stop, start_velocity=zero, start_acceleration=zero)
     inner = plan(rest, strategy, proposer)
     if not inner.ok or inner.trajectory is None:

@@ -28,6 +28,8 @@ from .quintic import quintic_coefficients
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
 DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
+HEADROOM = 0.92  # share of the speed and acceleration limits a plan from rest uses, so a replan in motion
+# can still turn or brake within the limits (a replan itself may use them all) [-]
 RAMP_PEAK_FACTOR = 1.5  # peak acceleration of a smoothstep ramp = 1.5 dv / T [-]
 LIMIT_CHECK_PERIOD = 0.002  # sampling period of the limit measurement [s]
 _DERIV1 = np.arange(1.0, 6.0)  # d/dt t^i = i t^(i-1), i = 1..5
@@ -242,6 +244,8 @@ def via_points(
 ) -> Trajectory:
     """Trajectory through ``points`` (n >= 2, 3) [m] within the speed and acceleration limits, at rest at the goal.
 
+    From rest it uses ``HEADROOM`` of each limit, leaving a replan in motion room to turn.
+
     ``corner_speed`` in [0, 1] is the share of ``max_speed`` kept through a straight-on
     waypoint; 0 stops at every waypoint. The start is at rest unless ``start_velocity``
     [m/s] and ``start_acceleration`` [m/s^2] are given: then the trajectory leaves the start
@@ -263,6 +267,8 @@ def via_points(
     edges = np.diff(pts, axis=0)
     lengths = np.linalg.norm(edges, axis=1)
     dirs = edges / lengths[:, None]
+    if not moving:
+        max_speed, max_acceleration = HEADROOM * max_speed, HEADROOM * max_acceleration
     speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed, float(np.linalg.norm(v0)))
     vel = [v0]
     for i in range(1, len(pts) - 1):

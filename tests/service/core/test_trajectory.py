@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from service.core.trajectory import MAX_SPEED_CAP, via_points
+from service.core.trajectory import HEADROOM, MAX_SPEED_CAP, via_points
 
 coord = st.floats(0.05, 0.55)
 pt = st.tuples(coord, coord, coord)
@@ -57,10 +57,11 @@ def test_long_move_cruises_at_the_cap():
     traj = via_points([[0.05, 0.05, 0.05], [0.55, 0.55, 0.55]])
     L = np.sqrt(3) * 0.5
     vpk, _ = traj.peaks()
-    assert vpk == pytest.approx(MAX_SPEED_CAP, rel=1e-3)
-    # ramp up and down cost 0.75 s over L / v: far from the 1.875x of a single quintic
-    assert traj.duration < L / MAX_SPEED_CAP + 0.8
-    assert traj.duration < 1.875 * L / MAX_SPEED_CAP * 0.8
+    cruise = HEADROOM * MAX_SPEED_CAP  # a plan from rest keeps headroom for replans in motion
+    assert vpk == pytest.approx(cruise, rel=1e-3)
+    # ramp up and down cost about 0.75 s over L / v: far from the 1.875x of a single quintic
+    assert traj.duration < L / cruise + 0.85
+    assert traj.duration < 1.875 * L / cruise * 0.8
 
 
 def test_scaling_keeps_the_path_and_scales_time():

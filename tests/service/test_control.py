@@ -1,0 +1,68 @@
+"""The controller's replanning, without processes: continuity across the switch and protective stops."""
+
+import asyncio
+import time
+
+import numpy as np
+
+from service.control import Controller
+from service.settings import Settings
+
+HOME = {"tool_x": 0.1, "tool_y": 0.1, "tool_z": 0.5, "status": 0.0}
+AWAY = {"head": (0.22, 0.7, 0.62), "left_wrist": (0.3, 0.66, 0.2), "right_wrist": (0.05, 0.62, 0.12)}
+BLOCKING = {"head": (0.22, 0.7, 0.62), "left_wrist": (0.27, 0.24, 0.3), "right_wrist": (0.05, 0.62, 0.12)}
+
+
+def _steady(c, pose, stamp):
+    """Several updates of a human who has stopped moving (the velocity estimate settles to zero)."""
+    for k in range(8):
+        c.set_human(pose, None, stamp + 0.02 * k)
+
+
+def _controller():
+    c = Controller(Settings(model=None), None)
+    c.feedback = dict(HOME)
+    return c
+
+
+def test_replan_keeps_position_velocity_and_acceleration_continuous():
+    async def scenario():
+        c = _controller()
+        c.set_human(AWAY, None, time.time())
+        c.start_move(np.array([0.5, 0.4, 0.3]))
+        await c.replan("new move")
+        assert c.mode == "moving" and c.move.planner == "direct"
+        old, old_t0 = c.traj, c.traj_t0
+        await asyncio.sleep(0.4)  # under way
+        _steady(c, BLOCKING, time.time())
+        assert c.needs_replan(time.monotonic())
+        await c.replan("human update")
+        assert c.traj is not old and c.move.replans == 1
+        t_switch = c.traj_t0 - old_t0  # the new trajectory starts here on the old one
+        for x_old, x_new in zip(old.at_time(t_switch), c.traj.at_time(0.0), strict=True):
+            np.testing.assert_allclose(x_new, x_old, atol=1e-9)
+        p, _, _ = c.traj.at_time(np.linspace(0, c.traj.duration, 2000))
+        assert c.envelope.distance(p).min() >= c.settings.clearance - 1e-9
+
+    asyncio.run(scenario())
+
+
+def test_no_safe_trajectory_is_a_protective_stop_then_resume():
+    async def scenario():
+        c = _controller()
+        goal = np.array([0.5, 0.4, 0.3])
+        on_goal = {"head": (0.5, 0.62, 0.62), "left_wrist": (0.5, 0.4, 0.3), "right_wrist": (0.05, 0.62, 0.12)}
+        c.set_human(on_goal, None, time.time())
+        c.start_move(goal)
+        await c.replan("new move")
+        assert c.mode == "stopped" and "goal" in c.last_stop_reason and c.move.state == "stopped"
+        block, _ = c.setpoint(time.monotonic())
+        assert block["command_mode"] == 2  # protective stop on the wire
+        _steady(c, AWAY, time.time() + 0.02)
+        assert c.needs_replan(time.monotonic())
+        await c.replan("human update")
+        assert c.mode == "moving" and c.move.state == "moving"
+        block, _ = c.setpoint(time.monotonic())
+        assert block["command_mode"] == 1
+
+    asyncio.run(scenario())

@@ -1,0 +1,107 @@
+"""The PLC emulator's own rules, with real processes and sockets."""
+
+import asyncio
+import math
+import os
+import signal
+import time
+
+import httpx
+import numpy as np
+from pymodbus.client import AsyncModbusTcpClient
+
+from gateway import codec, tags
+from gateway.tags import Fault, Status
+from simulator.plc import check_setpoint
+
+from ..helpers import free_port, spader_process, wait_port
+
+
+def _sp(**kw):
+    v = {t.name: 0.0 for t in tags.SETPOINT_TAGS}
+    v.update(setpoint_x=0.1, setpoint_y=0.1, setpoint_z=0.5, speed_override=1.0)
+    v.update(kw)
+    return v
+
+
+def test_setpoint_validation_rules():
+    assert check_setpoint(_sp()) == Fault.NONE
+    assert check_setpoint(_sp(setpoint_y=math.nan)) == Fault.SETPOINT_NOT_FINITE
+    assert check_setpoint(_sp(setpoint_z=0.7)) == Fault.SETPOINT_OUTSIDE_BOX
+    assert check_setpoint(_sp(setpoint_v_x=0.3)) == Fault.SETPOINT_OVER_SPEED
+
+
+async def _feedback(client):
+    r = await client.read_input_registers(0, count=tags.FEEDBACK_COUNT, device_id=1)
+    return codec.decode_feedback(r.registers)
+
+
+def test_rejected_setpoints_hold_the_arm():
+    port = free_port()
+    with spader_process("gateway", "--port", str(port), port=port), \
+            spader_process("plc", "--gateway-port", str(port), "--start", "0.3,0.3,0.3"):
+        async def scenario():
+            svc = AsyncModbusTcpClient("127.0.0.1", port=port, source_address=("127.0.0.2", 0), retries=0)
+            await svc.connect()
+            hb = 0
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:  # wait for the PLC's first scans
+                if (await _feedback(svc))["scan_counter"] > 5:
+                    break
+                await asyncio.sleep(0.05)
+            start = await _feedback(svc)
+            for k, bad in enumerate(({"setpoint_x": math.nan}, {"setpoint_z": 0.9}, {"setpoint_v_y": 0.5})):
+                for _ in range(15):  # 150 ms of a live heartbeat and a new sequence
+                    hb += 1
+                    block = _sp(heartbeat=hb, command_seq=10 + k, command_mode=1, setpoint_x=0.32)
+                    block.update(bad)
+                    await svc.write_registers(0, codec.encode_setpoints(block), device_id=1)
+                    await asyncio.sleep(0.01)
+                fb = await _feedback(svc)
+                assert int(fb["status"]) & Status.SETPOINT_REJECTED
+                assert int(fb["fault_code"]) in (Fault.SETPOINT_NOT_FINITE, Fault.SETPOINT_OUTSIDE_BOX,
+                                                 Fault.SETPOINT_OVER_SPEED)
+                moved = np.linalg.norm(np.array([fb["tool_x"] - start["tool_x"], fb["tool_y"] - start["tool_y"]]))
+                assert moved < 1e-3  # the arm held
+            svc.close()
+
+        asyncio.run(scenario())
+
+
+def test_watchdog_stops_the_arm_when_the_service_dies():
+    gw, http = free_port(), free_port()
+    with spader_process("gateway", "--port", str(gw), port=gw), \
+            spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5"), \
+            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http) as svc:
+        wait_port(http)
+        with httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
+            deadline = time.time() + 20
+            while c.get("/v1/cell").json()["robot"]["tool"] is None and time.time() < deadline:
+                time.sleep(0.05)
+            assert c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}).status_code == 201
+            time.sleep(1.0)  # mid-move
+
+        async def watch():
+            poller = AsyncModbusTcpClient("127.0.0.1", port=gw, retries=0)
+            await poller.connect()
+            before = await _feedback(poller)
+            assert int(before["status"]) & Status.RUNNING
+            os.killpg(svc.pid, signal.SIGKILL)
+            t_kill = time.monotonic()
+            tripped_at, rows = None, []
+            while time.monotonic() - t_kill < 1.0:
+                fb = await _feedback(poller)
+                rows.append((time.monotonic() - t_kill, fb))
+                if tripped_at is None and int(fb["status"]) & Status.WATCHDOG_TRIPPED:
+                    tripped_at = time.monotonic() - t_kill
+                await asyncio.sleep(0.005)
+            poller.close()
+            return before, tripped_at, rows
+
+        before, tripped_at, rows = asyncio.run(watch())
+        # watchdog 100 ms + two 10 ms scans, plus the poller's own 5 ms period and one round trip
+        assert tripped_at is not None and tripped_at <= 0.1 + 0.02 + 0.03
+        at_rest = [np.array([fb["tool_x"], fb["tool_y"], fb["tool_z"]]) for t, fb in rows if t >= tripped_at]
+        assert max(np.linalg.norm(p - at_rest[0]) for p in at_rest) < 2e-3  # at rest from the trip on
+        assert int(rows[-1][1]["fault_code"]) == Fault.WATCHDOG
+        assert int(rows[-1][1]["status"]) & Status.PROTECTIVE_STOP
