@@ -1,0 +1,11 @@
+# Runtime image of SPADER Cell: every process of the cell, without PyTorch (training is not run here).
+FROM python:3.11-slim
+ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY service ./service
+COPY gateway ./gateway
+COPY models ./models
+COPY simulator ./simulator
+RUN pip install --no-cache-dir .
+ENTRYPOINT ["spader"]
