@@ -3,12 +3,15 @@
 import asyncio
 import shutil
 import subprocess
+import time
+
+import pytest
 
 from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
 
-from ..helpers import free_port, spader_process
+from ..helpers import free_port, output_of, spader_process
 
 
 async def _clients(port):
@@ -57,34 +60,42 @@ def test_access_per_block_mirror_and_identity():
         asyncio.run(scenario())
 
 
-def test_third_party_master_mbpoll():
+def _mbpoll(port, *args, write=None):
+    """One mbpoll poll (or a write of ``write``, given after the host as mbpoll wants it)."""
+    values = ["--", *map(str, write)] if write is not None else []
+    return subprocess.run(["mbpoll", "-m", "tcp", "-p", str(port), "-0", "-1", "-a", "1", *args, "127.0.0.1", *values],
+                          capture_output=True, text=True, timeout=20)
+
+
+def _values(out: str, first: int, count: int, step: int = 1) -> list[float]:
+    """Values mbpoll printed as ``[address]: value`` (a float32 takes two addresses)."""
+    return [float(out.split(f"[{first + step * k}]:")[1].split()[0]) for k in range(count)]
+
+
+def test_third_party_master_mbpoll_reads_the_running_cell():
+    """mbpoll (Debian's third-party Modbus master) against gateway + PLC + service processes."""
     assert shutil.which("mbpoll"), "mbpoll is missing: `make install` installs it with apt-get"
-    port = free_port()
-    with spader_process("gateway", "--port", str(port), port=port):
-        async def write(hb, x):
-            svc = AsyncModbusTcpClient("127.0.0.1", port=port, source_address=("127.0.0.2", 0), retries=0)
-            await svc.connect()
-            await svc.write_registers(0, codec.encode_setpoints(_setpoints(heartbeat=hb, setpoint_x=x)), device_id=1)
-            svc.close()
-
-        def mbpoll(*args):
-            p = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(port), "-0", "-1", "-a", "1", *args, "127.0.0.1"],
-                               capture_output=True, text=True, timeout=20)
-            return p
-
-        asyncio.run(write(5, 0.125))
-        first = mbpoll("-t", "4", "-r", "0", "-c", "1")
-        asyncio.run(write(6, 0.125))
-        second = mbpoll("-t", "4", "-r", "0", "-c", "1")
-        assert "[0]: \t5" in first.stdout.replace(" ", "\t") or "[0]:" in first.stdout
-        hb1 = int(first.stdout.split("[0]:")[1].split()[0])
-        hb2 = int(second.stdout.split("[0]:")[1].split()[0])
-        assert (hb1, hb2) == (5, 6)
-        f = mbpoll("-t", "4:float", "-B", "-r", "4", "-c", "1")
-        assert float(f.stdout.split("[4]:")[1].split()[0]) == 125.0  # mm on the wire
-        fi = mbpoll("-t", "3:float", "-B", "-r", "4", "-c", "1")
-        assert "[4]:" in fi.stdout and float(fi.stdout.split("[4]:")[1].split()[0]) == 0.0
-        refused = mbpoll("-t", "4", "-r", "0", "--", "77")
-        assert refused.returncode != 0 or "Illegal data address" in (refused.stdout + refused.stderr)
-        again = mbpoll("-t", "4", "-r", "0", "-c", "1")
-        assert int(again.stdout.split("[0]:")[1].split()[0]) == 6  # the refused write changed nothing
+    gw, http = free_port(), free_port()
+    with spader_process("gateway", "--port", str(gw), port=gw) as gateway, \
+            spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5"), \
+            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http):
+        deadline = time.time() + 20
+        while time.time() < deadline:  # until the service writes heartbeats
+            hb1 = _values(_mbpoll(gw, "-t", "4", "-r", "0", "-c", "1").stdout, 0, 1)[0]
+            if hb1 > 0:
+                break
+            time.sleep(0.1)
+        time.sleep(0.2)
+        hb2 = _values(_mbpoll(gw, "-t", "4", "-r", "0", "-c", "1").stdout, 0, 1)[0]
+        assert hb1 > 0 and hb2 != hb1  # the heartbeat advances (uint16, +1 per 10 ms tick)
+        setpoint = _values(_mbpoll(gw, "-t", "4:float", "-B", "-r", "4", "-c", "3").stdout, 4, 3, 2)
+        assert setpoint == pytest.approx([100.0, 100.0, 500.0], abs=2.0)  # mm: holding at the start
+        tool = _values(_mbpoll(gw, "-t", "3:float", "-B", "-r", "4", "-c", "3").stdout, 4, 3, 2)
+        assert tool == pytest.approx([100.0, 100.0, 500.0], abs=2.0)
+        q = _values(_mbpoll(gw, "-t", "3:float", "-B", "-r", "10", "-c", "7").stdout, 10, 7, 2)
+        assert any(abs(v) > 1.0 for v in q)  # joint angles in degrees
+        refused = _mbpoll(gw, "-t", "4", "-r", "2", write=[1])  # try to set command_mode = run
+        assert refused.returncode != 0 and "Illegal data address" in refused.stdout + refused.stderr, \
+            output_of(gateway)[-2000:]
+        refused = _mbpoll(gw, "-t", "4", "-r", "104", write=[7])  # feedback block: the PLC's only
+        assert refused.returncode != 0 and "Illegal data address" in refused.stdout + refused.stderr
