@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.cell_latency import measure as measure_cell
 from models import SHIPPED_MODEL
 from service.core.envelope import build_envelope
 from service.core.geometry import capsule_capsule_distance
@@ -117,7 +118,37 @@ def bench_onnx_threads(scenarios: list[dict], repeats: int = 2000) -> dict[int, 
     return out
 
 
-def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_scen: int, repeats: int) -> str:
+def _cell_section(cell: dict | None, seconds: float) -> list[str]:
+    if cell is None:
+        return []
+    lat = np.array(cell["latency_ms"]) if cell["latency_ms"] else np.array([np.nan])
+    tick = cell["tick_lateness_ms"]
+    lat_goal = "met" if np.percentile(lat, 99) <= 5.0 else "NOT met"
+    tick_goal = "met" if tick["p99"] <= 2.0 and tick["missed"] == 0 else "NOT met"
+    return [
+        "## Cell latencies (real processes on loopback)",
+        "",
+        f"`spader gateway`, `spader plc` (pybullet) and `spader serve` for {seconds:.0f} s, the operator streaming "
+        "updates at 100 Hz over HTTP. Update to tag: from sending `PUT /v1/human` (flipping the reported "
+        "uncertainty of a wrist, so the new separation is known exactly) until an independent pymodbus poller, "
+        "reading holding registers 22-23 back to back, sees the new `min_separation`. Tick lateness: the "
+        "service's 100 Hz control task, every tick of the run.",
+        "",
+        "| measure | samples | p50 [ms] | p99 [ms] | max [ms] |",
+        "|---|---:|---:|---:|---:|",
+        f"| update to tag | {len(cell['latency_ms'])} | {np.percentile(lat, 50):.2f} | {np.percentile(lat, 99):.2f} | "
+        f"{lat.max():.2f} |",
+        f"| control tick lateness | {tick['samples']:.0f} | {tick['p50']:.2f} | {tick['p99']:.2f} | "
+        f"{tick['max']:.2f} |",
+        "",
+        f"Missed ticks: {tick['missed']:.0f}. Goals of the cell issue: update-to-tag p99 at most 5 ms: **{lat_goal}**; "
+        f"tick lateness p99 at most 2 ms with no missed tick: **{tick_goal}**.",
+        "",
+    ]
+
+
+def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_scen: int, repeats: int,
+                 cell: dict | None = None, cell_seconds: float = 0.0) -> str:
     lines = [
         "# Benchmarks",
         "",
@@ -164,6 +195,7 @@ def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_sc
         f"Ratio: ours is **{distance['ratio']:.1f}x** python-fcl (goal: at least 10x); largest difference on "
         f"separated pairs {distance['max_abs_diff_m']:.2e} m.",
         "",
+        *_cell_section(cell, cell_seconds),
     ]
     text = "\n".join(lines)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -177,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", type=Path, default=SCENARIOS)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--pairs", type=int, default=20000)
+    ap.add_argument("--cell-seconds", type=float, default=60.0, help="length of the cell latency run (0: skip)")
+    ap.add_argument("--cell-probes", type=int, default=300, help="update-to-tag latency samples")
     a = ap.parse_args(argv)
     if not a.scenarios.exists():
         print(f"scenario file {a.scenarios} not found", file=sys.stderr)
@@ -185,8 +219,9 @@ def main(argv: list[str] | None = None) -> int:
     model = WaypointModel.load(SHIPPED_MODEL)
     planning = bench_planning(scen, ["direct", "search", "mlp+model", "auto", "auto+model"], a.repeats, model)
     threads = bench_onnx_threads(scen)
+    cell = measure_cell(a.cell_seconds, a.cell_probes, Path("out/bench-logs")) if a.cell_seconds > 0 else None
     distance = bench_distance(a.pairs)
-    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats))
+    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats, cell, a.cell_seconds))
     return 0
 
 

@@ -16,7 +16,8 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request
-from fastapi.responses import Response
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from gateway.tags import Status
@@ -70,8 +71,12 @@ async def post_plan(req: PlanRequest, controller: ControllerDep) -> PlanResponse
 async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str, Any]:
     """A human sample; replans when clearance would be lost."""
     stamp = update.timestamp if update.timestamp is not None else time.time()
-    controller.set_human(update.human.keypoints(), update.human.sigma, stamp)
+    if update.human is not None:
+        controller.set_human(update.human.keypoints(), update.human.sigma, stamp)
+    else:
+        controller.set_nodes({k: v.model_dump() for k, v in (update.nodes or {}).items()}, stamp)
     METRICS.human_updates.inc()
+    controller.wake.set()
     replanning = controller.needs_replan(time.monotonic())
     if replanning:
         asyncio.get_running_loop().create_task(controller.replan("human update"), name="replan")
@@ -131,6 +136,7 @@ async def get_cell(controller: ControllerDep) -> dict[str, Any]:
         },
         "move": None if controller.move is None else _move_status(controller.move).model_dump(),
         "events": [e.__dict__ for e in controller.events],
+        "tick_lateness_ms": controller.lateness_stats(),
     }
 
 
@@ -146,12 +152,21 @@ async def metrics() -> Response:
     return Response(generate_latest(METRICS.registry), media_type=CONTENT_TYPE_LATEST)
 
 
+async def _invalid(_request: Request, exc: RequestValidationError) -> JSONResponse:
+    """422 naming each field and its problem; offending values are quoted, never echoed raw (NaN is not JSON)."""
+    errors = [{"loc": [str(x) for x in e["loc"][1:]], "msg": e["msg"], "type": e["type"]} for e in exc.errors()]
+    text = "; ".join(f"{'.'.join(e['loc']) or 'body'}: {e['msg'].removeprefix('Value error, ')}" for e in errors)
+    log.info("rejected request: %s", text)
+    return JSONResponse(status_code=422, content={"error": text, "detail": errors})
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The FastAPI app; ``settings`` overrides the environment (tests)."""
     app = FastAPI(title="SPADER Cell", version="0.1.0", lifespan=lifespan,
                   description="Safe robot motion in a cell shared with a person. SI units, cell frame, z up.")
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
+    app.add_exception_handler(RequestValidationError, _invalid)  # type: ignore[arg-type]
     for router in (planning, cell, ops):
         app.include_router(router)
     return app

@@ -12,9 +12,11 @@ and resumes by itself as soon as one does.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import itertools
 import logging
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +26,7 @@ from gateway import codec, tags
 from gateway.tags import CommandMode, Status
 
 from .core.envelope import Envelope, predicted_envelope
+from .core.fusion import NodeFilter
 from .core.geometry import FloatArray
 from .core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 from .core.trajectory import Trajectory
@@ -34,6 +37,7 @@ log = logging.getLogger("spader.control")
 
 REPLAN_LEAD_TICKS = 3  # a replan starts this many ticks ahead of now, on the old trajectory [-]
 VELOCITY_SMOOTHING = 0.5  # weight of the newest sample in the keypoint velocity estimate [-]
+LATENESS_SAMPLES = 20000  # tick lateness samples kept for the statistics [-]
 CHECK_PERIOD = 0.02  # sampling of the remaining trajectory in the clearance check [s]
 
 
@@ -75,6 +79,7 @@ class Controller:
         self.human: dict | None = None
         self.human_time: float | None = None
         self.human_velocity: dict[str, np.ndarray] = {}
+        self.filters: dict[str, NodeFilter] = {}  # one EKF per wearable node
         self.feedback: dict[str, float] | None = None
         self.commanded: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.traj: Trajectory | None = None
@@ -90,6 +95,9 @@ class Controller:
         self._ids = itertools.count(1)
         self._replanning = False
         self.connected = False
+        self.wake = asyncio.Event()  # set by a human update: write the setpoint block now, not at the next tick
+        self.lateness: deque[float] = deque(maxlen=LATENESS_SAMPLES)  # tick lateness [s]
+        self.missed_ticks = 0
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -116,6 +124,16 @@ class Controller:
             self.move.state, self.move.reason = "failed", f"superseded by move {move.id}"
         self.move = move
         return move
+
+    def set_nodes(self, nodes: dict, stamp: float) -> None:
+        """Fuse raw node readings (EKF per node) into keypoints and their uncertainty, then as ``set_human``."""
+        keypoints, sigma = {}, {}
+        for name, reading in nodes.items():
+            f = self.filters.setdefault(name, NodeFilter())
+            f.step(stamp, reading["accel"], reading["rssi"])
+            keypoints[name] = tuple(float(v) for v in f.position)
+            sigma[name] = f.sigma
+        self.set_human(keypoints, sigma, stamp)
 
     # ------------------------------------------------------------------ planning
     def _state_ahead(self, now: float) -> tuple[FloatArray, FloatArray, FloatArray, float]:
@@ -179,6 +197,7 @@ class Controller:
             else:
                 self.protective_stop(f"no safe trajectory: {result.reason}")
                 move.state = "stopped"
+            self.wake.set()  # the new setpoints (or the stop) go out now
             return result
         finally:
             self._replanning = False
@@ -224,8 +243,28 @@ class Controller:
             block.update({f"{name}_{ax}": float(vec[k]) for k, ax in enumerate("xyz")})
         return block, changed
 
+    def lateness_stats(self) -> dict[str, float]:
+        """Tick lateness p50, p99 and max [ms] over the kept samples, and the ticks missed."""
+        if not self.lateness:
+            return {"p50": 0.0, "p99": 0.0, "max": 0.0, "missed": float(self.missed_ticks), "samples": 0.0}
+        x = np.array(self.lateness) * 1e3
+        return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max()),
+                "missed": float(self.missed_ticks), "samples": float(len(x))}
+
+    async def _write(self, client: AsyncModbusTcpClient) -> None:
+        block, _ = self.setpoint(time.monotonic())
+        await client.write_registers(tags.SETPOINT_HR, codec.encode_setpoints(block), device_id=tags.DEVICE_ID)
+        METRICS.separation.set(min(self.separation, 10.0))
+        METRICS.heartbeat.set(self.heartbeat)
+
     async def run(self) -> None:
-        """The control task: one tick every ``tick_period`` until cancelled."""
+        """The control task: one tick every ``tick_period`` until cancelled.
+
+        A tick reads the feedback, advances the heartbeat and writes the setpoint block.
+        Between ticks, a human update wakes the task to write the block at once (same
+        heartbeat), so a new separation or stop reaches the controller without waiting.
+        One request is outstanding at a time on the one connection.
+        """
         s = self.settings
         client = AsyncModbusTcpClient(s.gateway_host, port=s.gateway_port, source_address=(s.source_address, 0),
                                       timeout=0.5, retries=0, reconnect_delay=0.1, reconnect_delay_max=2.0)
@@ -233,7 +272,9 @@ class Controller:
         try:
             while True:
                 now = time.monotonic()
-                METRICS.tick_lateness.observe(max(0.0, now - next_t))
+                late = max(0.0, now - next_t)
+                self.lateness.append(late)
+                METRICS.tick_lateness.observe(late)
                 if not client.connected:
                     self.connected = await client.connect()
                 if client.connected:
@@ -243,17 +284,18 @@ class Controller:
                         self.feedback = codec.decode_feedback(r.registers)
                     if self.feedback is not None:  # nothing is commanded before the arm's position is known
                         self.heartbeat = (self.heartbeat + 1) & 0xFFFF
-                        block, _ = self.setpoint(time.monotonic())
-                        await client.write_registers(tags.SETPOINT_HR, codec.encode_setpoints(block),
-                                                     device_id=tags.DEVICE_ID)
-                        METRICS.separation.set(min(self.separation, 10.0))
-                        METRICS.heartbeat.set(self.heartbeat)
+                        await self._write(client)
                 self.connected = bool(client.connected)
                 METRICS.ticks.inc()
                 next_t += s.tick_period
-                delay = next_t - time.monotonic()
-                if delay < -s.tick_period:  # missed ticks: do not try to catch up
+                if next_t < time.monotonic() - s.tick_period:  # missed ticks: do not try to catch up
+                    self.missed_ticks += int((time.monotonic() - next_t) / s.tick_period)
                     next_t = time.monotonic()
-                await asyncio.sleep(max(0.0, delay))
+                while (delay := next_t - time.monotonic()) > 0:
+                    self.wake.clear()
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(self.wake.wait(), timeout=delay)
+                    if self.wake.is_set() and client.connected and self.feedback is not None:
+                        await self._write(client)
         finally:
             client.close()

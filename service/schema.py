@@ -7,9 +7,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .core.envelope import DEFAULT_CLEARANCE, KEYPOINTS
+from .core.fusion import ANCHORS
 from .core.grid import DEFAULT_GRID
 from .core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
 
@@ -119,13 +120,33 @@ def describe_validation_error(exc: ValidationError) -> str:
     return "; ".join(parts)
 
 
-class HumanUpdate(BaseModel):
-    """A fused human sample: keypoints [m] and the wall-clock time [s] they were measured at."""
+class NodeReading(BaseModel):
+    """Raw readings of one wearable node: IMU in the cell frame (gravity removed) and RSSI per anchor."""
 
     model_config = _STRICT
 
-    human: Human
+    accel: Vec3 = Field(description="acceleration [m/s^2]")
+    gyro: Vec3 = Field(description="angular rate [rad/s] (carried, not used for the position)")
+    rssi: list[float] = Field(min_length=len(ANCHORS), max_length=len(ANCHORS),
+                              description=f"received power at each of the {len(ANCHORS)} anchors [dBm]")
+
+
+class HumanUpdate(BaseModel):
+    """One human sample: fused keypoints [m], or the raw readings of the head and wrist nodes; and its time."""
+
+    model_config = _STRICT
+
+    human: Human | None = None
+    nodes: dict[Literal["head", "left_wrist", "right_wrist"], NodeReading] | None = None
     timestamp: float | None = Field(default=None, description="seconds since the epoch; default: received now")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> HumanUpdate:
+        if (self.human is None) == (self.nodes is None):
+            raise ValueError("give exactly one of human (keypoints) and nodes (raw readings)")
+        if self.nodes is not None and set(self.nodes) != {"head", "left_wrist", "right_wrist"}:
+            raise ValueError("nodes: head, left_wrist and right_wrist are all required")
+        return self
 
 
 class MoveRequest(BaseModel):

@@ -6,7 +6,6 @@ import subprocess
 import time
 
 import pytest
-
 from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags

@@ -1,0 +1,79 @@
+"""The HTTP API on a real uvicorn server (`spader serve` process); no controller is listening."""
+
+import contextlib
+import json
+import math
+
+import httpx
+import numpy as np
+import pytest
+
+from simulator.human import raw_readings
+from simulator.scenarios import FIG17
+
+from ..helpers import free_port, spader_process
+
+HUMAN = {"head": [0.22, 0.7, 0.62], "left_wrist": [0.3, 0.66, 0.2], "right_wrist": [0.05, 0.62, 0.12]}
+
+
+@pytest.fixture(scope="module")
+def server():
+    port = free_port()
+    with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), "--no-model", port=port):
+        yield f"http://127.0.0.1:{port}"
+
+
+@contextlib.contextmanager
+def _client(url):
+    with httpx.Client(base_url=url, timeout=10) as c:
+        yield c
+
+
+def test_plan_endpoint_speaks_the_contract(server):
+    with _client(server) as c:
+        r = c.post("/v1/plan", json={"start": [0.1, 0.1, 0.5], "goal": [0.5, 0.4, 0.3], "human": HUMAN})
+        assert r.status_code == 200 and r.json()["ok"] and r.json()["planner"] in ("direct", "search")
+        bad = c.post("/v1/plan", content=json.dumps({"start": [0.1, 0.1, math.inf], "goal": [0.5, 0.4, 0.3]}),
+                     headers={"content-type": "application/json"})
+        assert bad.status_code == 422 and "start.2" in bad.json()["error"]
+
+
+def test_human_update_keypoints_and_raw_nodes(server):
+    with _client(server) as c:
+        assert c.put("/v1/human", json={"human": HUMAN}).json()["accepted"]
+        cell = c.get("/v1/cell").json()
+        assert cell["human"]["keypoints"]["head"] == HUMAN["head"]
+        rng = np.random.default_rng(0)
+        for k in range(100):  # one second of raw readings at 100 Hz: the filters converge
+            nodes = raw_readings(FIG17, 0.01 * k, rng)
+            r = c.put("/v1/human", json={"nodes": nodes, "timestamp": 1000.0 + 0.01 * k})
+            assert r.status_code == 200, r.text
+        fused = c.get("/v1/cell").json()["human"]
+        true = FIG17.human_at(0.99)
+        for name in ("head", "left_wrist", "right_wrist"):
+            assert np.linalg.norm(np.array(fused["keypoints"][name]) - true[name]) < 0.05
+            assert 0 < fused["sigma"][name] < 0.05  # the fusion's uncertainty is reported and inflates
+
+
+def test_bad_human_updates_name_the_field_and_change_nothing(server):
+    with _client(server) as c:
+        c.put("/v1/human", json={"human": HUMAN})
+        for body, field in (
+            ({"human": {**HUMAN, "head": [0.1, float("nan"), 0.6]}}, "head"),
+            ({"human": {"head": [0.1, 0.2, 0.6], "left_wrist": [0.1, 0.2, 0.3]}}, "right_wrist"),
+            ({"human": HUMAN, "nodes": {}}, "exactly one"),
+            ({"humans": HUMAN}, "humans"),
+        ):
+            r = c.put("/v1/human", content=json.dumps(body, allow_nan=True),
+                      headers={"content-type": "application/json"})
+            assert r.status_code == 422 and field in r.text
+        assert c.get("/v1/cell").json()["human"]["keypoints"]["head"] == HUMAN["head"]  # nothing lost
+
+
+def test_moves_wait_for_robot_state_and_unknown_moves_are_404(server):
+    with _client(server) as c:
+        assert c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}).status_code == 503  # no feedback yet
+        assert c.post("/v1/moves", json={"goal": [0.9, 0.4, 0.3]}).status_code == 422
+        assert c.get("/v1/moves/42").status_code == 404
+        assert c.get("/healthz").json()["ok"]
+        assert "spader_ticks" in c.get("/metrics").text
