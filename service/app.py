@@ -26,7 +26,7 @@ from .control import Controller
 from .metrics import METRICS
 from .mlp import load_or_warn
 from .planning import plan_request
-from .schema import HumanUpdate, MoveRequest, MoveStatus, PlanRequest, PlanResponse
+from .schema import HumanUpdate, MoveRequest, MoveStatus, PlanRequest, PlanResponse, RobotState
 from .settings import Settings, get_settings
 
 log = logging.getLogger("spader.service")
@@ -77,15 +77,27 @@ async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str,
         controller.set_nodes({k: v.model_dump() for k, v in (update.nodes or {}).items()}, stamp)
     METRICS.human_updates.inc()
     controller.wake.set()
-    replanning = controller.needs_replan(time.monotonic())
+    now = time.monotonic()
+    replanning = controller.needs_replan(now)
     if replanning:
         asyncio.get_running_loop().create_task(controller.replan("human update"), name="replan")
+    elif controller.may_shorten(now):
+        asyncio.get_running_loop().create_task(controller.replan("shortcut", only_if_sooner=True), name="shortcut")
     return {"accepted": True, "replanning": replanning}
 
 
 def _move_status(move: Any) -> MoveStatus:
     return MoveStatus(id=move.id, state=move.state, goal=tuple(move.goal.tolist()), planner=move.planner,
                       replans=move.replans, reason=move.reason, created=move.created, finished=move.finished)
+
+
+@cell.put("/robot")
+async def put_robot(state: RobotState, controller: ControllerDep) -> dict[str, Any]:
+    """Robot state over HTTP (without a PLC); feedback from the controller's tags replaces it when it comes."""
+    fb = {"tool_x": state.tool[0], "tool_y": state.tool[1], "tool_z": state.tool[2], "status": 0.0}
+    fb.update({f"q{j + 1}": q for j, q in enumerate(state.joints)})
+    controller.feedback = {**(controller.feedback or {}), **fb}
+    return {"accepted": True}
 
 
 @cell.post("/moves", response_model=MoveStatus, status_code=201)

@@ -37,6 +37,9 @@ log = logging.getLogger("spader.control")
 
 REPLAN_LEAD_TICKS = 3  # a replan starts this many ticks ahead of now, on the old trajectory [-]
 VELOCITY_SMOOTHING = 0.5  # weight of the newest sample in the keypoint velocity estimate [-]
+SHORTCUT_PERIOD = 0.25  # least time between two attempts to shorten a detour [s]
+SHORTCUT_MARGIN = 0.03  # extra clearance a shortcut must keep [m]
+SHORTCUT_GAIN = 0.3  # a shorter trajectory is adopted when it arrives this much earlier [s]
 LATENESS_SAMPLES = 20000  # tick lateness samples kept for the statistics [-]
 CHECK_PERIOD = 0.02  # sampling of the remaining trajectory in the clearance check [s]
 
@@ -98,6 +101,7 @@ class Controller:
         self.wake = asyncio.Event()  # set by a human update: write the setpoint block now, not at the next tick
         self.lateness: deque[float] = deque(maxlen=LATENESS_SAMPLES)  # tick lateness [s]
         self.missed_ticks = 0
+        self._last_shortcut = 0.0
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -166,22 +170,42 @@ class Controller:
         p, _, _ = self.traj.at_time(t)
         return bool(np.min(self.envelope.distance(p)) < self.settings.clearance)
 
-    async def replan(self, reason: str) -> PlanResult | None:
-        """Plan from the commanded state ahead to the goal; adopt it, or stop; one at a time."""
+    def may_shorten(self, now: float) -> bool:
+        """True when a detour is under way and a shorter way may have opened (checked at most every 0.25 s)."""
+        if self.mode != "moving" or self.traj is None or self.move is None or self.move.planner == "direct":
+            return False
+        if now - self._last_shortcut < SHORTCUT_PERIOD or now - self.traj_t0 > self.traj.duration - 0.5:
+            return False
+        self._last_shortcut = now
+        return True
+
+    async def replan(self, reason: str, only_if_sooner: bool = False) -> PlanResult | None:
+        """Plan from the commanded state ahead to the goal; adopt it, or stop; one at a time.
+
+        ``only_if_sooner`` (the human has moved away, paper Fig. 15): adopt the new trajectory
+        only if it reaches the goal at least ``SHORTCUT_GAIN`` earlier, and never stop for it.
+        """
         if self._replanning or self.move is None:
             return None
         self._replanning = True
         try:
             now = time.monotonic()
             p, v, a, t_switch = self._state_ahead(now)
+            # A shortcut is only worth taking with room to spare around the whole arm.
+            clearance = self.settings.clearance + (SHORTCUT_MARGIN if only_if_sooner else 0.0)
             problem = PlanProblem(
                 start=np.clip(p, self.settings.box_lo, self.settings.box_hi), goal=self.move.goal,
-                envelope=self.envelope, clearance=self.settings.clearance, start_velocity=v, start_acceleration=a,
+                envelope=self.envelope, clearance=clearance, start_velocity=v, start_acceleration=a,
             )
             t0 = time.perf_counter()
             result = await asyncio.to_thread(plan, problem, "auto", self.model)
             METRICS.plan_seconds.observe(time.perf_counter() - t0)
             move = self.move
+            if only_if_sooner:
+                old_end = self.traj_t0 + self.traj.duration if self.traj is not None else float("inf")
+                if not (result.ok and result.trajectory is not None
+                        and t_switch + result.trajectory.duration < old_end - SHORTCUT_GAIN):
+                    return result
             if result.ok and result.trajectory is not None:
                 first = move.state == "planning"
                 self.traj, self.traj_t0 = result.trajectory, t_switch

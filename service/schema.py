@@ -173,3 +173,12 @@ class MoveStatus(BaseModel):
     reason: str
     created: float
     finished: float | None
+
+
+class RobotState(BaseModel):
+    """Robot state given over HTTP, for use without a PLC: tool position [m] and joint angles [rad]."""
+
+    model_config = _STRICT
+
+    tool: Vec3
+    joints: list[float] = Field(default_factory=lambda: [0.0] * 7, min_length=7, max_length=7)

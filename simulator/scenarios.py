@@ -58,17 +58,24 @@ FIG17 = Scenario(
     ),
 )
 
+# Static cases: the operator holds still (Fig. 12: one waypoint, Fig. 13: two hands in the way of a
+# higher goal); Fig. 15: the hand withdraws during the move, so the trajectory recomputed from the
+# present point no longer goes through the waypoint.
 FIG12 = Scenario(
     "fig12", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.3),
-    keys=((0.0, {"head": (0.25, 0.6, 0.62), "left_wrist": (0.3, 0.25, 0.4), "right_wrist": (0.1, 0.45, 0.25)}),),
+    keys=((0.0, {"head": _HEAD, "left_wrist": (0.27, 0.24, 0.27), "right_wrist": _REST_RIGHT}),),
 )
 FIG13 = Scenario(
     "fig13", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.4),
-    keys=((0.0, {"head": (0.3, 0.62, 0.6), "left_wrist": (0.3, 0.22, 0.45), "right_wrist": (0.42, 0.3, 0.3)}),),
+    keys=((0.0, {"head": _HEAD, "left_wrist": (0.24, 0.2, 0.32), "right_wrist": (0.4, 0.3, 0.22)}),),
 )
 FIG15 = Scenario(
     "fig15", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.3),
-    keys=((0.0, {"head": (0.2, 0.62, 0.6), "left_wrist": (0.28, 0.3, 0.5), "right_wrist": (0.1, 0.45, 0.2)}),),
+    keys=(
+        (0.0, {"head": _HEAD, "left_wrist": (0.27, 0.24, 0.3), "right_wrist": _REST_RIGHT}),
+        (1.3, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}),
+        (20.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}),
+    ),
 )
 
 SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15)}
