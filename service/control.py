@@ -23,6 +23,7 @@ import numpy as np
 from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
+from gateway.client import tag_client
 from gateway.tags import CommandMode, Status
 
 from .core.envelope import Envelope, predicted_envelope
@@ -290,8 +291,7 @@ class Controller:
         One request is outstanding at a time on the one connection.
         """
         s = self.settings
-        client = AsyncModbusTcpClient(s.gateway_host, port=s.gateway_port, source_address=(s.source_address, 0),
-                                      timeout=0.5, retries=0, reconnect_delay=0.1, reconnect_delay_max=2.0)
+        client = tag_client(s.gateway_host, s.gateway_port, s.source_address)
         next_t = time.monotonic()
         try:
             while True:

@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 from pydantic_settings import BaseSettings, SettingsConfigDict
-from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
+from gateway.client import tag_client
 from gateway.tags import CommandMode, Fault, Status
 from service.core.envelope import build_envelope
 from service.core.grid import DEFAULT_GRID
@@ -175,8 +175,7 @@ async def run_plc(plc: Plc) -> None:
     """Scan until cancelled; reconnects to the gateway with backoff, holding the arm meanwhile."""
     s = plc.settings
     scenario = SCENARIOS[s.scenario] if s.scenario else None
-    client = AsyncModbusTcpClient(s.gateway_host, port=s.gateway_port, source_address=(s.source_address, 0),
-                                  timeout=0.5, retries=0, reconnect_delay=0.1, reconnect_delay_max=2.0)
+    client = tag_client(s.gateway_host, s.gateway_port, s.source_address)
     next_t = time.monotonic()
     try:
         while True:
