@@ -103,6 +103,7 @@ class Controller:
         self.lateness: deque[float] = deque(maxlen=LATENESS_SAMPLES)  # tick lateness [s]
         self.missed_ticks = 0
         self._last_shortcut = 0.0
+        self.plc_seen = False  # the PLC has written its feedback at least once
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -305,7 +306,11 @@ class Controller:
                     r = await client.read_input_registers(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT,
                                                           device_id=tags.DEVICE_ID)
                     if not r.isError():
-                        self.feedback = codec.decode_feedback(r.registers)
+                        fb = codec.decode_feedback(r.registers)
+                        # The mirror reads all zeros until the PLC's first scan: that is no robot state.
+                        if self.plc_seen or fb["scan_counter"] > 0:
+                            self.plc_seen = True
+                            self.feedback = fb
                     if self.feedback is not None:  # nothing is commanded before the arm's position is known
                         self.heartbeat = (self.heartbeat + 1) & 0xFFFF
                         await self._write(client)
