@@ -10,6 +10,7 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import secrets
 import time
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
@@ -40,6 +41,20 @@ def get_controller(request: Request) -> Controller:
 ControllerDep = Annotated[Controller, Depends(get_controller)]
 
 
+def require_token(request: Request) -> None:
+    """Write endpoints need ``Authorization: Bearer <token>`` when a token is configured (401 otherwise)."""
+    token = request.app.state.controller.settings.token
+    if token is None:
+        return
+    scheme, _, given = request.headers.get("authorization", "").partition(" ")
+    if scheme.lower() != "bearer" or not secrets.compare_digest(given.encode(), token.get_secret_value().encode()):
+        raise HTTPException(401, "authorization: a valid bearer token is required to move the robot",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+Writer = [Depends(require_token)]
+
+
 @contextlib.asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     """Load the model, start the control task; cancel it on shutdown."""
@@ -67,7 +82,7 @@ async def post_plan(req: PlanRequest, controller: ControllerDep) -> PlanResponse
     return await asyncio.to_thread(plan_request, req, controller.model)
 
 
-@cell.put("/human")
+@cell.put("/human", dependencies=Writer)
 async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str, Any]:
     """A human sample; replans when clearance would be lost."""
     stamp = update.timestamp if update.timestamp is not None else time.time()
@@ -91,7 +106,7 @@ def _move_status(move: Any) -> MoveStatus:
                       replans=move.replans, reason=move.reason, created=move.created, finished=move.finished)
 
 
-@cell.put("/robot")
+@cell.put("/robot", dependencies=Writer)
 async def put_robot(state: RobotState, controller: ControllerDep) -> dict[str, Any]:
     """Robot state over HTTP (without a PLC); feedback from the controller's tags replaces it when it comes."""
     fb = {"tool_x": state.tool[0], "tool_y": state.tool[1], "tool_z": state.tool[2], "status": 0.0}
@@ -100,7 +115,7 @@ async def put_robot(state: RobotState, controller: ControllerDep) -> dict[str, A
     return {"accepted": True}
 
 
-@cell.post("/moves", response_model=MoveStatus, status_code=201)
+@cell.post("/moves", response_model=MoveStatus, status_code=201, dependencies=Writer)
 async def post_move(req: MoveRequest, controller: ControllerDep) -> MoveStatus:
     """Start a move to the goal; returns its id at once (poll GET /v1/moves/{id})."""
     if controller.feedback is None:

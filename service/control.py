@@ -26,7 +26,7 @@ from gateway import codec, tags
 from gateway.client import tag_client
 from gateway.tags import CommandMode, Status
 
-from .core.envelope import Envelope, predicted_envelope
+from .core.envelope import Envelope, build_envelope, predicted_envelope
 from .core.fusion import NodeFilter
 from .core.geometry import FloatArray
 from .core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
@@ -79,7 +79,8 @@ class Controller:
         self.settings = settings
         self.model = model
         self.mode = "idle"  # idle, moving, stopped
-        self.envelope: Envelope = Envelope.empty()
+        self.envelope: Envelope = Envelope.empty()  # now and where the human is predicted to be soon
+        self.envelope_now: Envelope = Envelope.empty()  # the latest measurement only
         self.human: dict | None = None
         self.human_time: float | None = None
         self.human_velocity: dict[str, np.ndarray] = {}
@@ -119,6 +120,7 @@ class Controller:
                     velocity[name] = VELOCITY_SMOOTHING * raw + (1 - VELOCITY_SMOOTHING) * old
         self.human_velocity = velocity
         self.envelope = predicted_envelope(keypoints, velocity, sigma, self.settings.prediction_horizon)
+        self.envelope_now = build_envelope(keypoints, sigma)
         self.human = {"keypoints": keypoints, "sigma": sigma}
         self.human_time = stamp
 
@@ -255,7 +257,11 @@ class Controller:
                     self.mode, self.traj = "idle", None
                     self.commanded = (p, np.zeros(3), np.zeros(3))
         p, v, a = self.commanded
-        self.separation = float(self.envelope.distance(p)) if not self.envelope.is_empty else float("inf")
+        self.separation = float(self.envelope_now.distance(p)) if not self.envelope_now.is_empty else float("inf")
+        if self.mode == "moving" and self.separation < self.settings.stop_distance:
+            # Whatever the planner thought: the tool is now too close to the human as measured.
+            self.protective_stop(f"separation {self.separation:.3f} m under {self.settings.stop_distance:.3f} m")
+            p, v, a = self.commanded
         mode = {"moving": CommandMode.RUN, "stopped": CommandMode.PROTECTIVE_STOP}.get(self.mode, CommandMode.HOLD)
         changed = self.last_setpoint is None or not np.array_equal(self.last_setpoint, p)
         if changed:

@@ -6,7 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from models import SHIPPED_MODEL
@@ -30,8 +30,11 @@ class Settings(BaseSettings):
     tick_period: float = Field(default=0.01, gt=0.0, le=0.1)  # control task period [s]
     # The tool point keeps this from the envelope: the contract's 0.05 m plus the iiwa flange radius.
     clearance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS, ge=0.0, le=0.5)  # [m]
+    # Every tick: a commanded tool point closer than this to the measured envelope stops the arm.
+    stop_distance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS / 2, ge=0.0, le=0.5)  # [m]
     prediction_horizon: float = Field(default=0.3, ge=0.0, le=2.0)  # human motion predicted this far [s]
     model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
+    token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open
 
     @field_validator("port", "gateway_port")
     @classmethod

@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -39,7 +40,9 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def processes(commands: dict[str, list[str]], logdir: Path) -> Iterator[dict[str, subprocess.Popen]]:
+def processes(
+    commands: dict[str, list[str]], logdir: Path, env: dict[str, str] | None = None
+) -> Iterator[dict[str, subprocess.Popen]]:
     """Start every command as its own process group; stop them all at the end, whatever happens."""
     exe = str(Path(sys.executable).parent / "spader")
     logdir.mkdir(parents=True, exist_ok=True)
@@ -49,7 +52,8 @@ def processes(commands: dict[str, list[str]], logdir: Path) -> Iterator[dict[str
         for name, args in commands.items():
             log = (logdir / f"{name}.log").open("w")
             logs.append(log)
-            procs[name] = subprocess.Popen([exe, *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            procs[name] = subprocess.Popen([exe, *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                                           env={**os.environ, **(env or {})})
         yield procs
     finally:
         for p in procs.values():
@@ -95,7 +99,10 @@ def run_cell(scenario_name: str, out: Path, timeout: float) -> dict:
     }
     move_state: dict = {}
     cell: dict = {}
-    with processes(commands, out / "logs") as procs, httpx.Client(base_url=url, timeout=5.0) as client:
+    token = secrets.token_urlsafe(24)  # a fresh bearer token per run, shared through the environment only
+    auth = {"Authorization": f"Bearer {token}"}
+    with processes(commands, out / "logs", {"SPADER_TOKEN": token}) as procs, \
+            httpx.Client(base_url=url, timeout=5.0, headers=auth) as client:
         _wait_ready(client, procs)
         time.sleep(max(0.0, t0 + sc.move_at - time.time()))
         move = client.post("/v1/moves", json={"goal": list(sc.goal)}).json()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import httpx
@@ -62,5 +63,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=50.0, help="updates per second")
     p.add_argument("--raw", action="store_true", help="send raw IMU and RSSI node readings, fused by the service")
     a = p.parse_args(argv)
-    play(a.url, a.scenario, a.t0 if a.t0 is not None else time.time(), a.rate, raw=a.raw)
+    token = os.environ.get("SPADER_TOKEN")  # from the environment, never on the command line
+    play(a.url, a.scenario, a.t0 if a.t0 is not None else time.time(), a.rate, token=token, raw=a.raw)
     return 0

@@ -51,7 +51,7 @@ FIG17 = Scenario(
     keys=(
         (0.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}),
         # first: the left hand reaches under the path ahead of the tool (the arm comes from above)
-        (1.4, {"head": _HEAD, "left_wrist": (0.27, 0.24, 0.3), "right_wrist": _REST_RIGHT}),
+        (1.2, {"head": _HEAD, "left_wrist": (0.27, 0.24, 0.28), "right_wrist": _REST_RIGHT}),
         # second: the right hand comes in further along, the left one withdraws
         (3.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": (0.35, 0.3, 0.2)}),
         (20.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": (0.35, 0.3, 0.2)}),

@@ -83,3 +83,20 @@ def test_moves_wait_for_robot_state_and_unknown_moves_are_404(server):
         assert c.get("/v1/moves/42").status_code == 404
         assert c.get("/healthz").json()["ok"]
         assert "spader_ticks" in c.get("/metrics").text
+
+
+def test_write_endpoints_need_the_bearer_token_and_it_is_never_logged():
+    port, token = free_port(), "s3cret-t0ken-for-the-test"
+    with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), "--no-model", port=port,
+                        env={"SPADER_TOKEN": token}) as proc, _client(f"http://127.0.0.1:{port}") as c:
+        body = {"human": HUMAN}
+        assert c.put("/v1/human", json=body).status_code == 401
+        assert c.put("/v1/human", json=body, headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}).status_code == 401
+        assert c.put("/v1/robot", json={"tool": [0.1, 0.1, 0.5]}).status_code == 401
+        ok = c.put("/v1/human", json=body, headers={"Authorization": f"Bearer {token}"})
+        assert ok.status_code == 200
+        assert c.get("/v1/cell").status_code == 200  # reads stay open
+        from ..helpers import output_of
+
+        assert token not in output_of(proc)
