@@ -85,10 +85,22 @@ async def post_plan(req: PlanRequest, controller: ControllerDep) -> PlanResponse
 @cell.put("/human", dependencies=Writer)
 async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str, Any]:
     """A human sample; replans when clearance would be lost."""
-    stamp = update.timestamp if update.timestamp is not None else time.time()
+    now = time.time()
+    stamp = update.timestamp if update.timestamp is not None else now
     if update.human is not None:
-        controller.set_human(update.human.keypoints(), update.human.sigma, stamp)
+        keypoints = update.human.keypoints()
+        problem = controller.check_human(keypoints, stamp, now)
+        if problem is not None:
+            log.warning("rejected human sample: %s", problem)
+            if problem.startswith("human.") and controller.mode == "moving":
+                controller.protective_stop(f"human sensing fault: {problem}")
+            raise HTTPException(422, problem)
+        controller.set_human(keypoints, update.human.sigma, stamp)
     else:
+        problem = controller.check_human({}, stamp, now)
+        if problem is not None:
+            log.warning("rejected node readings: %s", problem)
+            raise HTTPException(422, problem)
         controller.set_nodes({k: v.model_dump() for k, v in (update.nodes or {}).items()}, stamp)
     METRICS.human_updates.inc()
     controller.wake.set()

@@ -38,6 +38,7 @@ log = logging.getLogger("spader.control")
 
 REPLAN_LEAD_TICKS = 3  # a replan starts this many ticks ahead of now, on the old trajectory [-]
 VELOCITY_SMOOTHING = 0.5  # weight of the newest sample in the keypoint velocity estimate [-]
+MIN_JUMP_INTERVAL = 0.01  # samples closer in time are judged over this interval [s]
 SHORTCUT_PERIOD = 0.25  # least time between two attempts to shorten a detour [s]
 SHORTCUT_MARGIN = 0.03  # extra clearance a shortcut must keep [m]
 SHORTCUT_GAIN = 0.3  # a shorter trajectory is adopted when it arrives this much earlier [s]
@@ -123,6 +124,31 @@ class Controller:
         self.envelope_now = build_envelope(keypoints, sigma)
         self.human = {"keypoints": keypoints, "sigma": sigma}
         self.human_time = stamp
+
+    def check_human(self, keypoints: dict, stamp: float, now: float) -> str | None:
+        """Why a human sample cannot be trusted (naming the field), or None. Wall-clock times [s].
+
+        Too old, from the future, out of order, or a keypoint that moved faster than a human
+        can. A jump means the sensing is broken: it also stops the arm (the caller decides).
+        """
+        s = self.settings
+        if stamp > now + s.future_tolerance:
+            return f"timestamp: {stamp - now:.3f} s in the future (clock tolerance {s.future_tolerance:.3f} s)"
+        if now - stamp > s.human_max_age:
+            return f"timestamp: the sample is {now - stamp:.3f} s old, older than {s.human_max_age:.3f} s"
+        prev, prev_t = (self.human or {}).get("keypoints"), self.human_time
+        if prev is None or prev_t is None:
+            return None
+        if stamp <= prev_t:
+            return f"timestamp: {stamp:.3f} is not after the previous sample's {prev_t:.3f}"
+        dt = max(stamp - prev_t, MIN_JUMP_INTERVAL)
+        for name, p in keypoints.items():
+            if name in prev:
+                speed = float(np.linalg.norm(np.asarray(p) - np.asarray(prev[name]))) / dt
+                if speed > s.max_human_speed:
+                    return (f"human.{name}: moved at {speed:.1f} m/s since the previous sample, faster than a "
+                            f"human can ({s.max_human_speed:.1f} m/s)")
+        return None
 
     def start_move(self, goal: FloatArray) -> Move:
         """Create a move to ``goal`` [m]; it is planned by ``replan``."""
@@ -258,6 +284,11 @@ class Controller:
                     self.commanded = (p, np.zeros(3), np.zeros(3))
         p, v, a = self.commanded
         self.separation = float(self.envelope_now.distance(p)) if not self.envelope_now.is_empty else float("inf")
+        if self.mode == "moving" and self.human_time is not None:
+            age = time.time() - self.human_time
+            if age > self.settings.human_max_age:
+                self.protective_stop(f"human data stale: the last sample is {age:.3f} s old")
+                p, v, a = self.commanded
         if self.mode == "moving" and self.separation < self.settings.stop_distance:
             # Whatever the planner thought: the tool is now too close to the human as measured.
             self.protective_stop(f"separation {self.separation:.3f} m under {self.settings.stop_distance:.3f} m")

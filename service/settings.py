@@ -32,6 +32,9 @@ class Settings(BaseSettings):
     clearance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS, ge=0.0, le=0.5)  # [m]
     # Every tick: a commanded tool point closer than this to the measured envelope stops the arm.
     stop_distance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS / 2, ge=0.0, le=0.5)  # [m]
+    human_max_age: float = Field(default=0.2, gt=0.0, le=5.0)  # human data older than this is not trusted [s]
+    future_tolerance: float = Field(default=0.05, ge=0.0, le=1.0)  # a sample this far in the future is accepted [s]
+    max_human_speed: float = Field(default=3.0, gt=0.0, le=20.0)  # faster keypoints are a sensing fault [m/s]
     prediction_horizon: float = Field(default=0.3, ge=0.0, le=2.0)  # human motion predicted this far [s]
     model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
     token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open

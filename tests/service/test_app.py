@@ -3,20 +3,21 @@
 import contextlib
 import json
 import math
+import time
 
 import httpx
 import numpy as np
 import pytest
 
 from simulator.human import raw_readings
-from simulator.scenarios import FIG17
+from simulator.scenarios import FIG12
 
 from ..helpers import free_port, spader_process
 
 HUMAN = {"head": [0.22, 0.7, 0.62], "left_wrist": [0.3, 0.66, 0.2], "right_wrist": [0.05, 0.62, 0.12]}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def server():
     port = free_port()
     with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), "--no-model", port=port):
@@ -44,12 +45,12 @@ def test_human_update_keypoints_and_raw_nodes(server):
         cell = c.get("/v1/cell").json()
         assert cell["human"]["keypoints"]["head"] == HUMAN["head"]
         rng = np.random.default_rng(0)
-        for k in range(100):  # one second of raw readings at 100 Hz: the filters converge
-            nodes = raw_readings(FIG17, 0.01 * k, rng)
-            r = c.put("/v1/human", json={"nodes": nodes, "timestamp": 1000.0 + 0.01 * k})
+        for k in range(100):  # 100 raw readings as fast as they go (the filters use the real intervals)
+            nodes = raw_readings(FIG12, 0.01 * k, rng)  # a still operator: wall-clock intervals are fine
+            r = c.put("/v1/human", json={"nodes": nodes, "timestamp": time.time()})
             assert r.status_code == 200, r.text
         fused = c.get("/v1/cell").json()["human"]
-        true = FIG17.human_at(0.99)
+        true = FIG12.human_at(0.99)
         for name in ("head", "left_wrist", "right_wrist"):
             assert np.linalg.norm(np.array(fused["keypoints"][name]) - true[name]) < 0.05
             assert 0 < fused["sigma"][name] < 0.05  # the fusion's uncertainty is reported and inflates
@@ -68,6 +69,20 @@ def test_bad_human_updates_name_the_field_and_change_nothing(server):
                       headers={"content-type": "application/json"})
             assert r.status_code == 422 and field in r.text
         assert c.get("/v1/cell").json()["human"]["keypoints"]["head"] == HUMAN["head"]  # nothing lost
+
+
+def test_untrustworthy_human_samples_are_refused_naming_the_problem(server):
+    with _client(server) as c:
+        now = time.time()
+        assert c.put("/v1/human", json={"human": HUMAN, "timestamp": now}).status_code == 200
+        for body, text in (
+            ({"human": HUMAN, "timestamp": now - 1.0}, "old"),
+            ({"human": HUMAN, "timestamp": time.time() + 1.0}, "future"),
+            ({"human": {**HUMAN, "left_wrist": [0.3, 0.1, 0.2]}, "timestamp": time.time()}, "human.left_wrist"),
+        ):
+            r = c.put("/v1/human", json=body)
+            assert r.status_code == 422 and text in r.text, r.text
+        assert c.get("/v1/cell").json()["human"]["keypoints"]["left_wrist"] == HUMAN["left_wrist"]
 
 
 def test_moves_wait_for_robot_state_and_unknown_moves_are_404(server):

@@ -66,3 +66,22 @@ def test_no_safe_trajectory_is_a_protective_stop_then_resume():
         assert block["command_mode"] == 1
 
     asyncio.run(scenario())
+
+
+def test_stale_human_data_and_sensing_faults_stop_the_arm():
+    async def scenario():
+        c = _controller()
+        _steady(c, AWAY, time.time() - 0.16)
+        c.start_move(np.array([0.5, 0.4, 0.3]))
+        await c.replan("new move")
+        assert c.mode == "moving"
+        c.human_time = time.time() - 0.5  # the operator's sensors went quiet
+        block, _ = c.setpoint(time.monotonic())
+        assert c.mode == "stopped" and "stale" in c.last_stop_reason and block["command_mode"] == 2
+        # a jump faster than a human can move is named by keypoint
+        _steady(c, AWAY, time.time() - 0.16)
+        jumped = {**AWAY, "right_wrist": (0.5, 0.1, 0.1)}
+        assert c.check_human(jumped, time.time(), time.time()).startswith("human.right_wrist")
+        assert c.check_human(AWAY, time.time() + 1.0, time.time()).startswith("timestamp")
+
+    asyncio.run(scenario())
