@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pymodbus.client import AsyncModbusTcpClient
+from pymodbus.exceptions import ModbusException
 
 from gateway import codec, tags
 from gateway.client import tag_client
@@ -39,6 +40,7 @@ log = logging.getLogger("spader.control")
 REPLAN_LEAD_TICKS = 3  # a replan starts this many ticks ahead of now, on the old trajectory [-]
 VELOCITY_SMOOTHING = 0.5  # weight of the newest sample in the keypoint velocity estimate [-]
 MIN_JUMP_INTERVAL = 0.01  # samples closer in time are judged over this interval [s]
+RESUME_PERIOD = 0.5  # a stopped move tries to resume by itself this often [s]
 SHORTCUT_PERIOD = 0.25  # least time between two attempts to shorten a detour [s]
 SHORTCUT_MARGIN = 0.03  # extra clearance a shortcut must keep [m]
 SHORTCUT_GAIN = 0.3  # a shorter trajectory is adopted when it arrives this much earlier [s]
@@ -105,7 +107,8 @@ class Controller:
         self.lateness: deque[float] = deque(maxlen=LATENESS_SAMPLES)  # tick lateness [s]
         self.missed_ticks = 0
         self._last_shortcut = 0.0
-        self.plc_seen = False  # the PLC has written its feedback at least once
+        self.plc_seen = False
+        self._last_resume = 0.0  # the PLC has written its feedback at least once
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -265,6 +268,8 @@ class Controller:
         self.mode = "stopped"
         self.traj = None
         self.last_stop_reason = reason
+        if self.move is not None and self.move.state in ("planning", "moving"):
+            self.move.state = "stopped"
         self.commanded = (self._tool(), np.zeros(3), np.zeros(3))
 
     # ------------------------------------------------------------------ the control task
@@ -320,6 +325,33 @@ class Controller:
         METRICS.separation.set(min(self.separation, 10.0))
         METRICS.heartbeat.set(self.heartbeat)
 
+    async def _tick_io(self, client: AsyncModbusTcpClient) -> bool:
+        """Read the feedback, advance the heartbeat, write the setpoints; False when the link is down."""
+        try:
+            if not client.connected:
+                self.connected = await client.connect()
+            if not client.connected:
+                return False
+            r = await client.read_input_registers(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT,
+                                                  device_id=tags.DEVICE_ID)
+            if r.isError():
+                return False
+            fb = codec.decode_feedback(r.registers)
+            # The mirror reads all zeros until the PLC's first scan: that is no robot state.
+            if self.plc_seen or fb["scan_counter"] > 0:
+                self.plc_seen = True
+                self.feedback = fb
+            if self.feedback is not None:  # nothing is commanded before the arm's position is known
+                self.heartbeat = (self.heartbeat + 1) & 0xFFFF
+                await self._write(client)
+            self.connected = True
+            return True
+        except (ModbusException, OSError) as exc:
+            if self.connected:
+                log.warning("controller link lost: %s", exc)
+            self.connected = False
+            return False
+
     async def run(self) -> None:
         """The control task: one tick every ``tick_period`` until cancelled.
 
@@ -337,21 +369,13 @@ class Controller:
                 late = max(0.0, now - next_t)
                 self.lateness.append(late)
                 METRICS.tick_lateness.observe(late)
-                if not client.connected:
-                    self.connected = await client.connect()
-                if client.connected:
-                    r = await client.read_input_registers(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT,
-                                                          device_id=tags.DEVICE_ID)
-                    if not r.isError():
-                        fb = codec.decode_feedback(r.registers)
-                        # The mirror reads all zeros until the PLC's first scan: that is no robot state.
-                        if self.plc_seen or fb["scan_counter"] > 0:
-                            self.plc_seen = True
-                            self.feedback = fb
-                    if self.feedback is not None:  # nothing is commanded before the arm's position is known
-                        self.heartbeat = (self.heartbeat + 1) & 0xFFFF
-                        await self._write(client)
-                self.connected = bool(client.connected)
+                link_ok = await self._tick_io(client)
+                if not link_ok and self.mode == "moving":
+                    self.protective_stop("controller link lost")
+                if link_ok and self.mode == "stopped" and self.move is not None and self.move.state == "stopped" \
+                        and now - self._last_resume > RESUME_PERIOD:
+                    self._last_resume = now  # try to resume by itself, without waiting for a human update
+                    asyncio.get_running_loop().create_task(self.replan("resume"), name="resume")
                 METRICS.ticks.inc()
                 next_t += s.tick_period
                 if next_t < time.monotonic() - s.tick_period:  # missed ticks: do not try to catch up
@@ -362,6 +386,7 @@ class Controller:
                     with contextlib.suppress(TimeoutError):
                         await asyncio.wait_for(self.wake.wait(), timeout=delay)
                     if self.wake.is_set() and client.connected and self.feedback is not None:
-                        await self._write(client)
+                        with contextlib.suppress(ModbusException, OSError):
+                            await self._write(client)
         finally:
             client.close()

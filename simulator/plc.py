@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 from pydantic_settings import BaseSettings, SettingsConfigDict
+from pymodbus.exceptions import ModbusException
 
 from gateway import codec, tags
 from gateway.client import tag_client
@@ -180,14 +181,17 @@ async def run_plc(plc: Plc) -> None:
     try:
         while True:
             now = time.monotonic()
-            if not client.connected:
-                await client.connect()
             sp = None
-            if client.connected:
-                r = await client.read_holding_registers(tags.SETPOINT_HR, count=tags.SETPOINT_COUNT,
-                                                        device_id=tags.DEVICE_ID)
-                if not r.isError():
-                    sp = codec.decode_setpoints(r.registers)
+            try:
+                if not client.connected:
+                    await client.connect()
+                if client.connected:
+                    r = await client.read_holding_registers(tags.SETPOINT_HR, count=tags.SETPOINT_COUNT,
+                                                            device_id=tags.DEVICE_ID)
+                    if not r.isError():
+                        sp = codec.decode_setpoints(r.registers)
+            except (ModbusException, OSError) as exc:
+                log.warning("gateway link: %s", exc)
             if sp is None:  # link down: the heartbeat cannot be seen, the watchdog decides
                 sp = {t.name: 0.0 for t in tags.SETPOINT_TAGS}
                 sp["heartbeat"] = float(plc.last_hb)
@@ -201,7 +205,9 @@ async def run_plc(plc: Plc) -> None:
             plc.scan += 1
             fb = feedback(plc)
             if client.connected:
-                await client.write_registers(tags.FEEDBACK_HR, codec.encode_feedback(fb), device_id=tags.DEVICE_ID)
+                with contextlib.suppress(ModbusException, OSError):
+                    await client.write_registers(tags.FEEDBACK_HR, codec.encode_feedback(fb),
+                                                 device_id=tags.DEVICE_ID)
             if s.record is not None:
                 plc.records.append({"t": time.time(), "sim_t": plc.scan * s.scan_period, "scan": plc.scan,
                                     "status": plc.status, "fault": int(plc.fault),

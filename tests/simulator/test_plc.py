@@ -105,3 +105,44 @@ def test_watchdog_stops_the_arm_when_the_service_dies():
         assert max(np.linalg.norm(p - at_rest[0]) for p in at_rest) < 2e-3  # at rest from the trip on
         assert int(rows[-1][1]["fault_code"]) == Fault.WATCHDOG
         assert int(rows[-1][1]["status"]) & Status.PROTECTIVE_STOP
+
+
+def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnect():
+    gw, http = free_port(), free_port()
+    with spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5"), \
+            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http):
+        with spader_process("gateway", "--port", str(gw), port=gw), \
+                httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
+            deadline = time.time() + 20
+            while c.get("/v1/cell").json()["robot"]["tool"] is None and time.time() < deadline:
+                time.sleep(0.05)
+            assert c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}).status_code == 201
+            time.sleep(1.0)  # mid-move, then the gateway goes away
+        with httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
+            time.sleep(0.5)
+            down = c.get("/v1/cell").json()
+            assert down["mode"] == "stopped" and down["last_stop_reason"] == "controller link lost"
+            assert not down["connected"]
+            held = np.array(down["robot"]["tool"])
+            with spader_process("gateway", "--port", str(gw), port=gw):
+                async def first_feedback():
+                    poller = AsyncModbusTcpClient("127.0.0.1", port=gw, retries=0)
+                    await poller.connect()
+                    for _ in range(300):
+                        fb = await _feedback(poller)
+                        if fb["scan_counter"] > 0:
+                            break
+                        await asyncio.sleep(0.01)
+                    poller.close()
+                    return fb
+
+                fb = asyncio.run(first_feedback())
+                # the arm held where it was while the link was down
+                assert np.linalg.norm(np.array([fb["tool_x"], fb["tool_y"], fb["tool_z"]]) - held) < 2e-3
+                deadline = time.time() + 10
+                while time.time() < deadline:  # both reconnect with backoff; the move resumes by itself
+                    cell = c.get("/v1/cell").json()
+                    if cell["connected"] and cell["mode"] == "moving":
+                        break
+                    time.sleep(0.1)
+                assert cell["connected"] and cell["mode"] == "moving"
