@@ -108,7 +108,9 @@ class Controller:
         self.missed_ticks = 0
         self._last_shortcut = 0.0
         self.plc_seen = False
-        self._last_resume = 0.0  # the PLC has written its feedback at least once
+        self._last_resume = 0.0
+        self._last_scan = -1.0
+        self._last_scan_change = time.monotonic()  # the PLC has written its feedback at least once
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -341,6 +343,11 @@ class Controller:
             if self.plc_seen or fb["scan_counter"] > 0:
                 self.plc_seen = True
                 self.feedback = fb
+                now = time.monotonic()
+                if fb["scan_counter"] != self._last_scan:
+                    self._last_scan, self._last_scan_change = fb["scan_counter"], now
+                elif now - self._last_scan_change > self.settings.plc_timeout:
+                    return False  # the PLC has stopped scanning: its feedback is not the arm any more
             if self.feedback is not None:  # nothing is commanded before the arm's position is known
                 self.heartbeat = (self.heartbeat + 1) & 0xFFFF
                 await self._write(client)
@@ -371,7 +378,8 @@ class Controller:
                 METRICS.tick_lateness.observe(late)
                 link_ok = await self._tick_io(client)
                 if not link_ok and self.mode == "moving":
-                    self.protective_stop("controller link lost")
+                    stalled = client.connected and self.plc_seen
+                    self.protective_stop("PLC not scanning" if stalled else "controller link lost")
                 if link_ok and self.mode == "stopped" and self.move is not None and self.move.state == "stopped" \
                         and now - self._last_resume > RESUME_PERIOD:
                     self._last_resume = now  # try to resume by itself, without waiting for a human update

@@ -32,6 +32,7 @@ class Settings(BaseSettings):
     clearance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS, ge=0.0, le=0.5)  # [m]
     # Every tick: a commanded tool point closer than this to the measured envelope stops the arm.
     stop_distance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS / 2, ge=0.0, le=0.5)  # [m]
+    plc_timeout: float = Field(default=0.1, gt=0.0, le=5.0)  # a scan counter frozen this long is a stalled PLC [s]
     human_max_age: float = Field(default=0.2, gt=0.0, le=5.0)  # human data older than this is not trusted [s]
     future_tolerance: float = Field(default=0.05, ge=0.0, le=1.0)  # a sample this far in the future is accepted [s]
     max_human_speed: float = Field(default=3.0, gt=0.0, le=20.0)  # faster keypoints are a sensing fault [m/s]

@@ -146,3 +146,27 @@ def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnec
                         break
                     time.sleep(0.1)
                 assert cell["connected"] and cell["mode"] == "moving"
+
+
+def test_a_stalled_plc_stops_the_move_and_it_resumes_when_the_plc_does():
+    gw, http = free_port(), free_port()
+    with spader_process("gateway", "--port", str(gw), port=gw), \
+            spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5") as plc, \
+            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http), \
+            httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
+        deadline = time.time() + 20
+        while c.get("/v1/cell").json()["robot"]["tool"] is None and time.time() < deadline:
+            time.sleep(0.05)
+        assert c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}).status_code == 201
+        time.sleep(0.8)
+        os.killpg(plc.pid, signal.SIGSTOP)  # the PLC hangs: no scans, no feedback
+        try:
+            time.sleep(0.4)
+            cell = c.get("/v1/cell").json()
+            assert cell["mode"] == "stopped" and cell["last_stop_reason"] == "PLC not scanning"
+        finally:
+            os.killpg(plc.pid, signal.SIGCONT)
+        deadline = time.time() + 10
+        while time.time() < deadline and c.get("/v1/cell").json()["mode"] != "moving":
+            time.sleep(0.1)
+        assert c.get("/v1/cell").json()["mode"] == "moving"  # resumed by itself
