@@ -16,7 +16,7 @@ from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request
+from fastapi import APIRouter, Depends, FastAPI, Header, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
@@ -128,11 +128,22 @@ async def put_robot(state: RobotState, controller: ControllerDep) -> dict[str, A
 
 
 @cell.post("/moves", response_model=MoveStatus, status_code=201, dependencies=Writer)
-async def post_move(req: MoveRequest, controller: ControllerDep) -> MoveStatus:
-    """Start a move to the goal; returns its id at once (poll GET /v1/moves/{id})."""
+async def post_move(
+    req: MoveRequest, controller: ControllerDep,
+    idempotency_key: Annotated[str | None, Header(max_length=128)] = None,
+) -> MoveStatus:
+    """Start a move to the goal; returns its id at once (poll GET /v1/moves/{id}).
+
+    A retried request with the same ``Idempotency-Key`` header returns the move it started
+    and starts nothing new.
+    """
+    if idempotency_key is not None and idempotency_key in controller.move_keys:
+        return _move_status(controller.moves[controller.move_keys[idempotency_key]])
     if controller.feedback is None:
         raise HTTPException(503, "robot state unknown: no feedback from the controller yet")
     move = controller.start_move(np.array(req.goal))
+    if idempotency_key is not None:
+        controller.move_keys[idempotency_key] = move.id
     await controller.replan("new move")
     return _move_status(move)
 

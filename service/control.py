@@ -94,6 +94,7 @@ class Controller:
         self.traj_t0 = 0.0  # monotonic time of trajectory time 0 [s]
         self.move: Move | None = None
         self.moves: dict[int, Move] = {}
+        self.move_keys: dict[str, int] = {}  # Idempotency-Key of POST /v1/moves -> move id
         self.events: list[Event] = []
         self.heartbeat = 0
         self.seq = 0

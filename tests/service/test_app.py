@@ -91,8 +91,10 @@ def test_moves_wait_for_robot_state_and_unknown_moves_are_404(server):
             assert c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}).status_code == 503  # no state yet
         assert c.put("/v1/robot", json={"tool": [0.1, 0.1, 0.5]}).json()["accepted"]  # state over HTTP
         c.put("/v1/human", json={"human": HUMAN})
-        move = c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]})
+        move = c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}, headers={"Idempotency-Key": "job-17"})
         assert move.status_code == 201 and move.json()["state"] == "moving"
+        again = c.post("/v1/moves", json={"goal": [0.5, 0.4, 0.3]}, headers={"Idempotency-Key": "job-17"})
+        assert again.json()["id"] == move.json()["id"]  # a retry starts nothing new
         assert c.get(f"/v1/moves/{move.json()['id']}").json()["planner"] in ("direct", "search")
         assert c.post("/v1/moves", json={"goal": [0.9, 0.4, 0.3]}).status_code == 422
         assert c.get("/v1/moves/42").status_code == 404

@@ -170,3 +170,38 @@ def test_a_stalled_plc_stops_the_move_and_it_resumes_when_the_plc_does():
         while time.time() < deadline and c.get("/v1/cell").json()["mode"] != "moving":
             time.sleep(0.1)
         assert c.get("/v1/cell").json()["mode"] == "moving"  # resumed by itself
+
+
+def test_slow_and_dead_http_clients_do_not_disturb_the_control_loop():
+    import socket
+
+    gw, http = free_port(), free_port()
+    with spader_process("gateway", "--port", str(gw), port=gw), \
+            spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5"), \
+            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http), \
+            httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
+        deadline = time.time() + 20
+        while c.get("/v1/cell").json()["robot"]["tool"] is None and time.time() < deadline:
+            time.sleep(0.05)
+        stuck = []
+        for _ in range(30):  # clients that start a request and never finish it
+            s = socket.create_connection(("127.0.0.1", http))
+            s.sendall(b"PUT /v1/human HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                      b"Content-Length: 5000\r\n\r\n{\"human\": ")
+            stuck.append(s)
+        try:
+            async def heartbeats():
+                poller = AsyncModbusTcpClient("127.0.0.1", port=gw, retries=0)
+                await poller.connect()
+                r0 = await poller.read_holding_registers(0, count=1, device_id=1)
+                await asyncio.sleep(2.0)
+                r1 = await poller.read_holding_registers(0, count=1, device_id=1)
+                poller.close()
+                return (r1.registers[0] - r0.registers[0]) & 0xFFFF
+
+            ticks = asyncio.run(heartbeats())
+            assert ticks >= 170  # 100 Hz for 2 s, with some slack for the loaded machine
+            assert c.get("/healthz").json()["ok"]  # and the API still answers others
+        finally:
+            for s in stuck:
+                s.close()
