@@ -10,7 +10,8 @@ CHECK_PLAN := ../shared/checks/check_plan.py
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
-	@command -v mbpoll >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mbpoll; }
+	@command -v mbpoll >/dev/null && command -v chromium >/dev/null || { apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mbpoll chromium; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,train]'

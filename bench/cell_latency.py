@@ -1,5 +1,6 @@
 """Cell latencies with real processes: human update on HTTP to the tag seen by an independent poller,
-and the service's control-tick lateness, while the operator streams updates at 100 Hz."""
+and the service's control-tick lateness, while the operator streams updates at 100 Hz and the live
+view's event stream is open (its frame rate is measured too)."""
 
 from __future__ import annotations
 
@@ -59,14 +60,28 @@ def measure(seconds: float, probes: int, logdir: Path) -> dict:
                     nxt += 0.01
                     time.sleep(max(0.0, nxt - time.time()))
 
+        frames: list[float] = []
+
+        def view() -> None:  # the live view open all along: count the frames it receives
+            with httpx.Client(base_url=url, timeout=None) as c, c.stream("GET", "/v1/stream") as r:
+                for line in r.iter_lines():
+                    if line.startswith("data:"):
+                        frames.append(time.monotonic())
+                    if stop.is_set():
+                        return
+
         loader = threading.Thread(target=stream, daemon=True)
         loader.start()
+        viewer = threading.Thread(target=view, daemon=True)
+        viewer.start()
         latencies = asyncio.run(_probe(url, gw, probes, seconds, current))
         stop.set()
         loader.join()
+        viewer.join(timeout=2)
         with httpx.Client(base_url=url, timeout=5) as c:
             lateness = c.get("/v1/cell").json()["tick_lateness_ms"]
-    return {"latency_ms": latencies, "tick_lateness_ms": lateness}
+    rate = (len(frames) - 1) / (frames[-1] - frames[0]) if len(frames) > 1 else 0.0
+    return {"latency_ms": latencies, "tick_lateness_ms": lateness, "view_fps": rate}
 
 
 async def _probe(url: str, gw: int, probes: int, seconds: float, current: dict) -> list[float]:

@@ -129,7 +129,8 @@ def _cell_section(cell: dict | None, seconds: float) -> list[str]:
         "## Cell latencies (real processes on loopback)",
         "",
         f"`spader gateway`, `spader plc` (pybullet) and `spader serve` for {seconds:.0f} s, the operator streaming "
-        "updates at 100 Hz over HTTP. Update to tag: from sending `PUT /v1/human` (flipping the reported "
+        "updates at 100 Hz over HTTP and the live view's event stream open. Update to tag: from sending "
+        "`PUT /v1/human` (flipping the reported "
         "uncertainty of a wrist, so the new separation is known exactly) until an independent pymodbus poller, "
         "reading holding registers 22-23 back to back, sees the new `min_separation`. Tick lateness: the "
         "service's 100 Hz control task, every tick of the run.",
@@ -140,6 +141,9 @@ def _cell_section(cell: dict | None, seconds: float) -> list[str]:
         f"{lat.max():.2f} |",
         f"| control tick lateness | {tick['samples']:.0f} | {tick['p50']:.2f} | {tick['p99']:.2f} | "
         f"{tick['max']:.2f} |",
+        "",
+        f"Live view open all along (`GET /v1/stream`): **{cell['view_fps']:.1f} frames/s** received "
+        f"(goal: at least 20 Hz: **{'met' if cell['view_fps'] >= 20 else 'NOT met'}**).",
         "",
         f"Missed ticks: {tick['missed']:.0f}. Goals of the cell issue: update-to-tag p99 at most 5 ms: **{lat_goal}**; "
         f"tick lateness p99 at most 2 ms with no missed tick: **{tick_goal}**.",

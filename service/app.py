@@ -9,21 +9,24 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import json
 import logging
 import secrets
 import time
 from collections.abc import AsyncIterator
+from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Depends, FastAPI, Header, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from gateway.tags import Status
 
 from .control import Controller
+from .core.grid import DEFAULT_GRID
 from .metrics import METRICS
 from .mlp import load_or_warn
 from .planning import plan_request
@@ -31,6 +34,9 @@ from .schema import HumanUpdate, MoveRequest, MoveStatus, PlanRequest, PlanRespo
 from .settings import Settings, get_settings
 
 log = logging.getLogger("spader.service")
+
+PAGE = Path(__file__).with_name("web") / "index.html"
+STREAM_PERIOD = 0.04  # live view frame period [s] (25 Hz)
 
 
 def get_controller(request: Request) -> Controller:
@@ -188,6 +194,69 @@ async def get_cell(controller: ControllerDep) -> dict[str, Any]:
         "events": [e.__dict__ for e in controller.events],
         "tick_lateness_ms": controller.lateness_stats(),
     }
+
+
+@cell.post("/stop", dependencies=Writer)
+async def post_stop(controller: ControllerDep) -> dict[str, Any]:
+    """Operator protective stop: the arm holds until POST /v1/resume (it does not resume by itself)."""
+    controller.operator_hold = False
+    controller.protective_stop("operator stop")
+    controller.operator_hold = True  # from now on no replan, resume or other reason overrides it
+    controller.wake.set()
+    return {"mode": controller.mode}
+
+
+@cell.post("/resume", dependencies=Writer)
+async def post_resume(controller: ControllerDep) -> dict[str, Any]:
+    """Release an operator stop; a stopped move is replanned from where the arm is."""
+    controller.operator_hold = False
+    if controller.move is not None and controller.move.state == "stopped":
+        await controller.replan("operator resume")
+    return {"mode": controller.mode}
+
+
+def _frame(controller: Controller) -> dict[str, Any]:
+    """One live-view frame: everything the page draws, small enough for 25 Hz."""
+    fb = controller.feedback or {}
+    status = int(fb.get("status", 0))
+    env = controller.envelope_now
+    move = controller.move
+    last_plan = next((e for e in reversed(controller.events) if e.kind in ("plan", "replan")), None)
+    return {
+        "mode": controller.mode,
+        "last_stop_reason": controller.last_stop_reason,
+        "heartbeat": controller.heartbeat,
+        "scan_counter": fb.get("scan_counter"),
+        "status": {s.name.lower(): bool(status & s) for s in Status},  # type: ignore[union-attr]
+        "tool": [fb["tool_x"], fb["tool_y"], fb["tool_z"]] if fb else None,
+        "separation": controller.separation if np.isfinite(controller.separation) else None,
+        "stop_distance": controller.settings.stop_distance,
+        "human": [{"name": n, "a": a.tolist(), "b": b.tolist(), "r": float(r)}
+                  for n, a, b, r in zip(env.names, env.a, env.b, env.radius, strict=True)],
+        "blocked": None if env.is_empty else DEFAULT_GRID.obstacle_mask(env, controller.settings.clearance).tolist(),
+        "path": controller.path_preview(),
+        "waypoints": last_plan.waypoints if last_plan is not None and controller.traj is not None else [],
+        "planner": move.planner if move is not None else None,
+        "goal": move.goal.tolist() if move is not None else None,
+    }
+
+
+@cell.get("/stream")
+async def stream(request: Request, controller: ControllerDep) -> StreamingResponse:
+    """Server-sent events: a live-view frame every 40 ms (25 Hz) until the client goes away."""
+
+    async def frames() -> AsyncIterator[str]:
+        while not await request.is_disconnected():
+            yield f"data: {json.dumps(_frame(controller))}\n\n"
+            await asyncio.sleep(STREAM_PERIOD)
+
+    return StreamingResponse(frames(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"})
+
+
+@ops.get("/", include_in_schema=False)
+async def index() -> HTMLResponse:
+    """The live view of the cell (every asset is in this one page)."""
+    return HTMLResponse(PAGE.read_text())
 
 
 @ops.get("/healthz")

@@ -110,6 +110,8 @@ class Controller:
         self._last_shortcut = 0.0
         self.plc_seen = False
         self._last_resume = 0.0
+        self.operator_hold = False  # an operator stop holds until an operator resume
+        self._preview: tuple[int, list[list[float]]] = (0, [])
         self._last_scan = -1.0
         self._last_scan_change = time.monotonic()  # the PLC has written its feedback at least once
 
@@ -191,9 +193,18 @@ class Controller:
         fb = self.feedback or {}
         return np.array([fb.get("tool_x", 0.3), fb.get("tool_y", 0.3), fb.get("tool_z", 0.3)])
 
+    def path_preview(self) -> list[list[float]]:
+        """About 60 points of the active trajectory [m] (for the live view), cached per trajectory."""
+        if self.traj is None:
+            return []
+        if self._preview[0] != id(self.traj):
+            p, _, _ = self.traj.at_time(np.linspace(0.0, self.traj.duration, 60))
+            self._preview = (id(self.traj), np.round(p, 4).tolist())
+        return self._preview[1]
+
     def needs_replan(self, now: float) -> bool:
         """True when what is left of the active trajectory would come closer than clearance."""
-        if self.move is None or self.move.state in ("done", "failed"):
+        if self.move is None or self.move.state in ("done", "failed") or self.operator_hold:
             return False
         if self.mode == "stopped" or self.move.state == "planning":
             return True
@@ -237,6 +248,8 @@ class Controller:
             result = await asyncio.to_thread(plan, problem, "auto", self.model)
             METRICS.plan_seconds.observe(time.perf_counter() - t0)
             move = self.move
+            if self.operator_hold:  # the operator stopped the cell while this plan was being made
+                return result
             if only_if_sooner:
                 old_end = self.traj_t0 + self.traj.duration if self.traj is not None else float("inf")
                 if not (result.ok and result.trajectory is not None
@@ -268,9 +281,10 @@ class Controller:
             METRICS.protective_stops.inc()
             self.events.append(Event(time.time(), "stop", self._tool().tolist(), reason, human=self.human))
             log.warning("protective stop: %s", reason)
+        if self.mode != "stopped" or not self.operator_hold:
+            self.last_stop_reason = reason  # an operator stop keeps its reason until the operator resumes
         self.mode = "stopped"
         self.traj = None
-        self.last_stop_reason = reason
         if self.move is not None and self.move.state in ("planning", "moving"):
             self.move.state = "stopped"
         self.commanded = (self._tool(), np.zeros(3), np.zeros(3))
@@ -382,7 +396,7 @@ class Controller:
                     stalled = client.connected and self.plc_seen
                     self.protective_stop("PLC not scanning" if stalled else "controller link lost")
                 if link_ok and self.mode == "stopped" and self.move is not None and self.move.state == "stopped" \
-                        and now - self._last_resume > RESUME_PERIOD:
+                        and not self.operator_hold and now - self._last_resume > RESUME_PERIOD:
                     self._last_resume = now  # try to resume by itself, without waiting for a human update
                     asyncio.get_running_loop().create_task(self.replan("resume"), name="resume")
                 METRICS.ticks.inc()

@@ -83,7 +83,7 @@ def _wait_ready(client: httpx.Client, procs: dict[str, subprocess.Popen], timeou
     raise TimeoutError("the cell did not come up")
 
 
-def run_cell(scenario_name: str, out: Path, timeout: float) -> dict:
+def run_cell(scenario_name: str, out: Path, timeout: float, view: bool = False) -> dict:
     """Run one scenario end to end; returns the report."""
     sc = SCENARIOS[scenario_name]
     gw_port, http_port = free_port(), free_port()
@@ -104,6 +104,11 @@ def run_cell(scenario_name: str, out: Path, timeout: float) -> dict:
     with processes(commands, out / "logs", {"SPADER_TOKEN": token}) as procs, \
             httpx.Client(base_url=url, timeout=5.0, headers=auth) as client:
         _wait_ready(client, procs)
+        if view:  # the live view; the token is for the page's controls, shown here only
+            import webbrowser
+
+            print(f"live view: {url}/  (token for the controls: {token})", flush=True)  # noqa: T201
+            webbrowser.open(f"{url}/")
         time.sleep(max(0.0, t0 + sc.move_at - time.time()))
         move = client.post("/v1/moves", json={"goal": list(sc.goal)}).json()
         deadline = time.time() + timeout
@@ -226,9 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="fig17", choices=sorted(SCENARIOS))
     p.add_argument("--out", type=Path, default=Path("out"))
     p.add_argument("--timeout", type=float, default=40.0, help="longest wait for the move to end [s]")
+    p.add_argument("--view", action="store_true", help="open the live view in a browser")
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    report = run_cell(a.scenario, a.out, a.timeout)
+    report = run_cell(a.scenario, a.out, a.timeout, a.view)
     ok = report["goal_reached"] and report["collisions"] == 0
     print(  # noqa: T201 - the command's summary
         f"{report['scenario']}: goal reached {report['goal_reached']}, replans {report['replans']}, "
