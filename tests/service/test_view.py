@@ -1,6 +1,8 @@
 """The live view in headless Chromium (Debian's package, driven by Playwright) against the running cell."""
 
+import os
 import shutil
+import signal
 import time
 
 import httpx
@@ -21,7 +23,8 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
     t0 = time.time() + 1.0
     with spader_process("gateway", "--port", str(gw), port=gw), \
             spader_process("plc", "--gateway-port", str(gw), "--scenario", "fig17", "--t0", repr(t0)), \
-            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http, env=env), \
+            spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http,
+                           env=env) as serve, \
             spader_process("human", "--url", url, "--scenario", "fig17", "--t0", repr(t0), env=env), \
             httpx.Client(base_url=url, timeout=5, headers={"Authorization": f"Bearer {token}"}) as api, \
             sync_playwright() as pw:
@@ -51,4 +54,14 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
         assert page.text_content("#reason") == "operator stop"
         page.screenshot(path=str(tmp_path / "live-view.png"))
         assert (tmp_path / "live-view.png").stat().st_size > 20_000
+        # the connection drops (the service dies) and comes back (a new one on the same port)
+        os.killpg(serve.pid, signal.SIGKILL)
+        serve.wait()
+        page.wait_for_function("document.getElementById('link').textContent === 'reconnecting…'", timeout=10000)
+        with spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http,
+                            env=env):
+            page.wait_for_function("document.getElementById('link').textContent === 'live'", timeout=15000)
+            before = page.text_content("#heartbeat")
+            page.wait_for_function(f"document.getElementById('heartbeat').textContent !== '{before}'",
+                                   timeout=5000)
         browser.close()
