@@ -88,6 +88,12 @@ async def post_plan(req: PlanRequest, controller: ControllerDep) -> PlanResponse
     return await asyncio.to_thread(plan_request, req, controller.model)
 
 
+def _rejected(problem: str) -> RequestValidationError:
+    """A 422 in the same shape as every other validation error: ``field.path: message``."""
+    field, _, msg = problem.partition(": ")
+    return RequestValidationError([{"loc": ("body", *field.split(".")), "msg": msg, "type": "value_error"}])
+
+
 @cell.put("/human", dependencies=Writer)
 async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str, Any]:
     """A human sample; replans when clearance would be lost."""
@@ -100,14 +106,17 @@ async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str,
             log.warning("rejected human sample: %s", problem)
             if problem.startswith("human.") and controller.mode == "moving":
                 controller.protective_stop(f"human sensing fault: {problem}")
-            raise HTTPException(422, problem)
+            raise _rejected(problem)
         controller.set_human(keypoints, update.human.sigma, stamp)
     else:
         problem = controller.check_human({}, stamp, now)
         if problem is not None:
             log.warning("rejected node readings: %s", problem)
-            raise HTTPException(422, problem)
-        controller.set_nodes({k: v.model_dump() for k, v in (update.nodes or {}).items()}, stamp)
+            raise _rejected(problem)
+        try:
+            controller.set_nodes({k: v.model_dump() for k, v in (update.nodes or {}).items()}, stamp)
+        except ValueError as exc:
+            raise _rejected(str(exc)) from exc
     METRICS.human_updates.inc()
     controller.wake.set()
     now = time.monotonic()
@@ -120,7 +129,7 @@ async def put_human(update: HumanUpdate, controller: ControllerDep) -> dict[str,
 
 
 def _move_status(move: Any) -> MoveStatus:
-    return MoveStatus(id=move.id, state=move.state, goal=tuple(move.goal.tolist()), planner=move.planner,
+    return MoveStatus(id=move.id, state=move.state, goal=move.goal.tolist(), planner=move.planner,
                       replans=move.replans, reason=move.reason, created=move.created, finished=move.finished)
 
 

@@ -173,6 +173,9 @@ class Controller:
         for name, reading in nodes.items():
             f = self.filters.setdefault(name, NodeFilter())
             f.step(stamp, reading["accel"], reading["rssi"])
+            if not (np.all(np.isfinite(f.x)) and np.all(np.isfinite(f.P))):
+                self.filters[name] = NodeFilter()  # diverged: start again from the prior, trust nothing
+                raise ValueError(f"nodes.{name}: the readings do not fuse into a position")
             keypoints[name] = tuple(float(v) for v in f.position)
             sigma[name] = f.sigma
         self.set_human(keypoints, sigma, stamp)

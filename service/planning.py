@@ -41,8 +41,8 @@ def response_from_result(result: PlanResult, sample_period: float) -> PlanRespon
         ok=True,
         status=status,
         planner=result.planner,  # type: ignore[arg-type]
-        waypoints=[tuple(w) for w in result.waypoints.tolist()],
-        proposed_waypoints=[tuple(w) for w in result.proposed_waypoints.tolist()],
+        waypoints=result.waypoints.tolist(),
+        proposed_waypoints=result.proposed_waypoints.tolist(),
         duration=traj.duration,
         samples=samples.tolist(),
         segments=[Segment(**s) for s in traj.segments_table()],  # type: ignore[arg-type]

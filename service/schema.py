@@ -21,10 +21,11 @@ def _three_coordinates(v: object) -> object:
     return v
 
 
+# A list of exactly three numbers (not a tuple: "prefixItems" trips up some OpenAPI tools).
 Vec3 = Annotated[
-    tuple[float, float, float],
+    list[float],
     BeforeValidator(_three_coordinates),
-    Field(description="[x, y, z] in metres, cell frame, z up"),
+    Field(min_length=3, max_length=3, description="[x, y, z] in metres, cell frame, z up"),
 ]
 KeypointName = Literal[
     "head", "left_wrist", "right_wrist", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow"
@@ -50,7 +51,7 @@ class Human(BaseModel):
         default=None, description="standard deviation per keypoint [m]; inflates its radius by 3 sigma"
     )
 
-    def keypoints(self) -> dict[str, tuple[float, float, float]]:
+    def keypoints(self) -> dict[str, list[float]]:
         """The keypoints that are given, by name."""
         return {k: v for k in KEYPOINTS if (v := getattr(self, k)) is not None}
 
@@ -71,7 +72,7 @@ class PlanRequest(BaseModel):
 
     @field_validator("start", "goal")
     @classmethod
-    def _inside_box(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    def _inside_box(cls, v: list[float]) -> list[float]:
         lo, hi = DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi
         for axis, x, a, b in zip("xyz", v, lo, hi, strict=True):
             if not a <= x <= b:
@@ -120,15 +121,20 @@ def describe_validation_error(exc: ValidationError) -> str:
     return "; ".join(parts)
 
 
+Accel = Annotated[float, Field(ge=-200.0, le=200.0)]  # beyond any human motion [m/s^2]
+Rate = Annotated[float, Field(ge=-100.0, le=100.0)]  # [rad/s]
+Dbm = Annotated[float, Field(ge=-120.0, le=0.0)]  # received power a radio can report [dBm]
+
+
 class NodeReading(BaseModel):
     """Raw readings of one wearable node: IMU in the cell frame (gravity removed) and RSSI per anchor."""
 
     model_config = _STRICT
 
-    accel: Vec3 = Field(description="acceleration [m/s^2]")
-    gyro: Vec3 = Field(description="angular rate [rad/s] (carried, not used for the position)")
-    rssi: list[float] = Field(min_length=len(ANCHORS), max_length=len(ANCHORS),
-                              description=f"received power at each of the {len(ANCHORS)} anchors [dBm]")
+    accel: list[Accel] = Field(min_length=3, max_length=3, description="acceleration [m/s^2], each axis +-200")
+    gyro: list[Rate] = Field(min_length=3, max_length=3, description="angular rate [rad/s] (carried, unused)")
+    rssi: list[Dbm] = Field(min_length=len(ANCHORS), max_length=len(ANCHORS),
+                            description=f"received power at each of the {len(ANCHORS)} anchors [dBm], -120..0")
 
 
 class HumanUpdate(BaseModel):
@@ -158,7 +164,7 @@ class MoveRequest(BaseModel):
 
     @field_validator("goal")
     @classmethod
-    def _inside_box(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    def _inside_box(cls, v: list[float]) -> list[float]:
         return PlanRequest._inside_box(v)
 
 
