@@ -14,6 +14,7 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import struct
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 
@@ -31,6 +32,8 @@ log = logging.getLogger("spader.gateway")
 
 _PEER: ContextVar[str] = ContextVar("modbus_peer", default="")
 _WRITE_CODES = {5, 6, 15, 16, 22, 23}
+MAX_MBAP_LENGTH = 254  # unit id + the largest Modbus PDU (253 bytes)
+PARTIAL_FRAME_TIMEOUT = 2.0  # an unfinished frame older than this closes the connection [s]
 
 
 class GatewaySettings(BaseSettings):
@@ -40,6 +43,7 @@ class GatewaySettings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: int = 5020
+    max_connections: int = 32
     service_peers: list[str] = ["127.0.0.2"]
     plc_peers: list[str] = ["127.0.0.3"]
 
@@ -122,7 +126,62 @@ def build_device(memory: TagMemory) -> SimDevice:
 
 
 class _PeerAwareHandler(ServerRequestHandler):
-    """Request handler that makes the peer's address visible to the tag memory's action."""
+    """Request handler that guards the connection and makes the peer's address visible to the tag memory.
+
+    A frame whose MBAP header is not Modbus/TCP (protocol id 0, length 2..254) closes the
+    connection (pymodbus alone would drop the bytes and leave the connection wedged); a
+    partial frame left unfinished for ``PARTIAL_FRAME_TIMEOUT`` closes it too; connections
+    beyond the server's limit are closed at once.
+    """
+
+    _partial_timer: asyncio.TimerHandle | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        """Count the connection; close it at once when the server is full."""
+        super().connection_made(transport)
+        server = self.server
+        server.open_connections += 1
+        self._counted = True
+        if server.open_connections > server.max_connections:
+            log.warning("connection refused: %d open, limit %d", server.open_connections - 1, server.max_connections)
+            transport.close()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        """Release the connection's place."""
+        if getattr(self, "_counted", False):
+            self.server.open_connections -= 1
+            self._counted = False
+        if self._partial_timer is not None:
+            self._partial_timer.cancel()
+        super().connection_lost(exc)
+
+    def _drop(self, why: str) -> None:
+        peer = self.transport.get_extra_info("peername") if self.transport else None
+        log.warning("closing connection from %s: %s", peer, why)
+        self.server.dropped += 1
+        if self.transport:
+            self.transport.close()
+
+    def callback_data(self, data: bytes, addr: tuple | None = None) -> int:
+        """Check every MBAP header in the buffer before pymodbus decodes it."""
+        offset = 0
+        while len(data) - offset >= 6:
+            _tid, protocol, length = struct.unpack_from(">HHH", data, offset)
+            if protocol != 0 or not 2 <= length <= MAX_MBAP_LENGTH:
+                self._drop(f"not a Modbus/TCP frame (protocol id {protocol}, length {length})")
+                return len(data)
+            if len(data) - offset < 6 + length:
+                break
+            offset += 6 + length
+        if self._partial_timer is not None:
+            self._partial_timer.cancel()
+            self._partial_timer = None
+        used = super().callback_data(data, addr)
+        if used < len(data):
+            self._partial_timer = asyncio.get_running_loop().call_later(
+                PARTIAL_FRAME_TIMEOUT, self._drop, "frame left unfinished"
+            )
+        return used
 
     async def handle_request(self) -> None:
         peer = self.transport.get_extra_info("peername") if self.transport else None
@@ -134,10 +193,16 @@ class _PeerAwareHandler(ServerRequestHandler):
 
 
 class GatewayServer(ModbusTcpServer):
-    """pymodbus TCP server whose connections carry their peer address to the datastore."""
+    """pymodbus TCP server whose connections carry their peer address and are guarded."""
+
+    def __init__(self, *args: object, max_connections: int = 32, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.max_connections = max_connections
+        self.open_connections = 0
+        self.dropped = 0
 
     def callback_new_connection(self) -> ServerRequestHandler:
-        """One peer-aware handler per connection."""
+        """One guarded, peer-aware handler per connection."""
         return _PeerAwareHandler(self, self.trace_packet, self.trace_pdu, self.trace_connect)
 
 
@@ -159,7 +224,8 @@ def build_gateway(settings: GatewaySettings) -> Gateway:
 
 async def run_gateway(gw: Gateway, ready: asyncio.Event | None = None) -> None:
     """Serve until cancelled."""
-    gw.server = GatewayServer(gw.device, identity=identity(), address=(gw.settings.host, gw.settings.port))
+    gw.server = GatewayServer(gw.device, identity=identity(), address=(gw.settings.host, gw.settings.port),
+                              max_connections=gw.settings.max_connections)
     await gw.server.serve_forever(background=True)
     log.info("gateway listening on %s:%d (device id %d)", gw.settings.host, gw.settings.port, tags.DEVICE_ID)
     if ready is not None:
