@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 CHECK_PLAN := ../shared/checks/check_plan.py
 
-.PHONY: install test bench lint check-plan cell clean
+.PHONY: install test bench soak lint check-plan cell clean
 
 install: $(STAMP)
 
@@ -26,6 +26,10 @@ test: install
 
 cell: install
 	$(BIN)/spader cell --scenario fig17 --out out
+
+# The fuzzers in full (the bounded form runs in `make test`).
+soak: install
+	SPADER_FUZZ_EXAMPLES=1000 $(BIN)/python -m pytest -q tests/service/test_openapi_fuzz.py tests/gateway/test_fuzz.py
 
 check-plan: install
 	$(BIN)/python $(CHECK_PLAN) --cmd "$(BIN)/spader plan"
