@@ -18,6 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.cell_latency import measure as measure_cell
+from bench.ruckig_compare import compare as compare_ruckig
 from models import SHIPPED_MODEL
 from service.core.envelope import build_envelope
 from service.core.geometry import capsule_capsule_distance
@@ -151,8 +152,34 @@ def _cell_section(cell: dict | None, seconds: float) -> list[str]:
     ]
 
 
+def _ruckig_section(r: dict | None) -> list[str]:
+    if r is None:
+        return []
+    goal = "met" if r["ratio_long_median"] <= 1.15 else "NOT met"
+    return [
+        "## Trajectory time against Ruckig",
+        "",
+        f"The {r['moves']} start-goal pairs of the public scenarios as straight rest-to-rest moves, nobody in the "
+        "cell. Ruckig gets per-axis limits scaled along the direction of motion (so the Cartesian 0.25 m/s and "
+        "0.5 m/s^2 hold) and, as its jerk limit, the peak jerk our own trajectory reaches. Our plans from rest "
+        "use 92 % of the limits (headroom for replanning in motion).",
+        "",
+        "| measure | value |",
+        "|---|---:|",
+        f"| duration ours / Ruckig, median (all moves) | {r['ratio_median']:.3f} |",
+        f"| duration ours / Ruckig, median (moves of 0.3 m and more) | {r['ratio_long_median']:.3f} |",
+        f"| duration ours / Ruckig, worst | {r['ratio_max']:.3f} |",
+        f"| computation, ours (via_points incl. limit fit), p50 [us] | {r['ours_us_p50']:.0f} |",
+        f"| computation, Ruckig, p50 [us] | {r['ruckig_us_p50']:.0f} |",
+        "",
+        f"Goal (issue 5): within 15 % of Ruckig's time-optimal duration with continuous acceleration: **{goal}** "
+        "on the median long move.",
+        "",
+    ]
+
+
 def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_scen: int, repeats: int,
-                 cell: dict | None = None, cell_seconds: float = 0.0) -> str:
+                 cell: dict | None = None, cell_seconds: float = 0.0, peers: dict | None = None) -> str:
     lines = [
         "# Benchmarks",
         "",
@@ -199,6 +226,7 @@ def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_sc
         f"Ratio: ours is **{distance['ratio']:.1f}x** python-fcl (goal: at least 10x); largest difference on "
         f"separated pairs {distance['max_abs_diff_m']:.2e} m.",
         "",
+        *_ruckig_section(peers),
         *_cell_section(cell, cell_seconds),
     ]
     text = "\n".join(lines)
@@ -223,9 +251,10 @@ def main(argv: list[str] | None = None) -> int:
     model = WaypointModel.load(SHIPPED_MODEL)
     planning = bench_planning(scen, ["direct", "search", "mlp+model", "auto", "auto+model"], a.repeats, model)
     threads = bench_onnx_threads(scen)
+    peers = compare_ruckig([(np.array(x["start"]), np.array(x["goal"])) for x in scen])
     cell = measure_cell(a.cell_seconds, a.cell_probes, Path("out/bench-logs")) if a.cell_seconds > 0 else None
     distance = bench_distance(a.pairs)
-    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats, cell, a.cell_seconds))
+    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats, cell, a.cell_seconds, peers))
     return 0
 
 
