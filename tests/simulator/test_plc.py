@@ -1,6 +1,7 @@
 """The PLC emulator's own rules, with real processes and sockets."""
 
 import asyncio
+import json
 import math
 import os
 import signal
@@ -107,9 +108,10 @@ def test_watchdog_stops_the_arm_when_the_service_dies():
         assert int(rows[-1][1]["status"]) & Status.PROTECTIVE_STOP
 
 
-def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnect():
+def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnect(tmp_path):
     gw, http = free_port(), free_port()
-    with spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5"), \
+    record = tmp_path / "plc.jsonl"
+    with spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5", "--record", str(record)), \
             spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http):
         with spader_process("gateway", "--port", str(gw), port=gw), \
                 httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
@@ -137,8 +139,8 @@ def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnec
                     return fb
 
                 fb = asyncio.run(first_feedback())
-                # the arm held where it was while the link was down
-                assert np.linalg.norm(np.array([fb["tool_x"], fb["tool_y"], fb["tool_z"]]) - held) < 2e-3
+                # where the service last saw the arm (up to a tick and a scan before the loss, at <= 0.25 m/s)
+                assert np.linalg.norm(np.array([fb["tool_x"], fb["tool_y"], fb["tool_z"]]) - held) < 6e-3
                 deadline = time.time() + 10
                 while time.time() < deadline:  # both reconnect with backoff; the move resumes by itself
                     cell = c.get("/v1/cell").json()
@@ -146,6 +148,14 @@ def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnec
                         break
                     time.sleep(0.1)
                 assert cell["connected"] and cell["mode"] == "moving"
+    # The PLC's own record: every scan without a setpoint block (link down) has the arm where it stopped
+    # (2 mm: the joint motors' own overshoot when the hold begins at speed).
+    rows = [json.loads(line) for line in record.read_text().splitlines()]
+    moving = [k for k, r in enumerate(rows) if any(r["setpoint"])]
+    down = [r for r in rows[moving[0]:] if not any(r["setpoint"])]
+    assert len(down) > 20  # the outage lasted many scans
+    first = np.array(down[0]["tool"])
+    assert max(np.linalg.norm(np.array(r["tool"]) - first) for r in down) < 2e-3
 
 
 def test_a_stalled_plc_stops_the_move_and_it_resumes_when_the_plc_does():
