@@ -88,10 +88,6 @@ class Envelope:
         return Envelope(np.vstack([self.a, other.a]), np.vstack([self.b, other.b]),
                         np.concatenate([self.radius, other.radius]), self.names + other.names)
 
-    def translated(self, offset: FloatArray) -> Envelope:
-        """The envelope moved by ``offset`` (3,) [m]."""
-        return Envelope(self.a + offset, self.b + offset, self.radius, self.names)
-
 
 def estimate_shoulders(head: FloatArray, left_wrist: FloatArray, right_wrist: FloatArray) -> tuple[
     FloatArray, FloatArray

@@ -63,16 +63,6 @@ class Trajectory:
         """Total duration [s]."""
         return float(self.t0[-1] + self.T[-1])
 
-    @property
-    def start(self) -> FloatArray:
-        """Position [m] at t = 0."""
-        return np.asarray(self.coeffs[0, 0])
-
-    @property
-    def end(self) -> FloatArray:
-        """Position [m] at t = duration."""
-        return self.at_time(self.duration)[0]
-
     def at_time(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Position [m], velocity [m/s], acceleration [m/s^2] at times ``t`` [s] (clamped to the span).
 
