@@ -1,0 +1,90 @@
+"""Forward kinematics of the cell's KUKA LBR iiwa 7 and the capsules that enclose its links.
+
+The one source of truth for the arm's geometry: where it stands in the cell, its joint
+origins (copied from pybullet_data's ``kuka_iiwa/model.urdf``) and one capsule per link.
+Each capsule encloses every vertex of that link's collision mesh (``meshes/link_k.stl``),
+with its segment fitted to the least capsule volume; ``tests/service/core/test_kinematics``
+re-checks the enclosure against the meshes and the chain against pybullet.
+
+Frames follow URDF: link k's frame is its parent's frame moved by joint k's origin (xyz,
+then fixed roll-pitch-yaw), then rotated by q_k about its z axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import FloatArray
+
+ARM_BASE = np.array([0.3, -0.25, 0.0])  # iiwa base (link 0 frame) in the cell frame [m]; base axes = cell axes
+
+# Joint k origin in link k-1's frame: xyz [m], rpy [rad] (model.urdf, joints 1..7).
+_HALF_PI, _PI = np.pi / 2, np.pi
+JOINT_ORIGINS: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
+    ((0.0, 0.0, 0.1575), (0.0, 0.0, 0.0)),
+    ((0.0, 0.0, 0.2025), (_HALF_PI, 0.0, _PI)),
+    ((0.0, 0.2045, 0.0), (_HALF_PI, 0.0, _PI)),
+    ((0.0, 0.0, 0.2155), (_HALF_PI, 0.0, 0.0)),
+    ((0.0, 0.1845, 0.0), (-_HALF_PI, _PI, 0.0)),
+    ((0.0, 0.0, 0.2155), (_HALF_PI, 0.0, 0.0)),
+    ((0.0, 0.081, 0.0), (-_HALF_PI, _PI, 0.0)),
+)
+N_JOINTS = len(JOINT_ORIGINS)
+
+# Capsule of link k (0 = base .. 7 = flange) in link k's frame: segment ends [m] and radius [m].
+LINK_CAPSULES: tuple[tuple[tuple[float, float, float], tuple[float, float, float], float], ...] = (
+    ((-0.053, 0.022, 0.063), (0.000, 0.000, 0.055), 0.135),
+    ((0.000, 0.000, 0.035), (0.000, -0.028, 0.200), 0.094),
+    ((0.001, -0.001, 0.038), (0.002, 0.154, 0.011), 0.096),
+    ((0.000, 0.041, 0.217), (-0.005, -0.004, 0.025), 0.080),
+    ((0.004, 0.150, 0.001), (0.000, -0.001, 0.041), 0.081),
+    ((0.006, 0.056, 0.198), (0.000, -0.002, 0.016), 0.073),
+    ((0.001, -0.030, -0.005), (0.004, 0.039, -0.010), 0.077),
+    ((0.000, 0.000, 0.006), (0.001, -0.002, 0.007), 0.054),
+)
+LINK_NAMES = tuple(f"link_{k}" for k in range(len(LINK_CAPSULES)))
+
+
+def _rpy(roll: float, pitch: float, yaw: float) -> FloatArray:
+    """URDF fixed-axis rotation Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+_ORIGIN_R = tuple(_rpy(*rpy) for _, rpy in JOINT_ORIGINS)
+_ORIGIN_P = tuple(np.array(xyz) for xyz, _ in JOINT_ORIGINS)
+
+
+def link_frames(q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Origins (8, 3) [m] and rotations (8, 3, 3) of links 0..7 in the cell frame for joints ``q`` (7,) [rad]."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (N_JOINTS,):
+        raise ValueError(f"q: expected {N_JOINTS} joint angles, got shape {q.shape}")
+    origins, rotations = [ARM_BASE.copy()], [np.eye(3)]
+    p, r = ARM_BASE.copy(), np.eye(3)
+    for k in range(N_JOINTS):
+        c, s = np.cos(q[k]), np.sin(q[k])
+        p = p + r @ _ORIGIN_P[k]
+        r = r @ _ORIGIN_R[k] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        origins.append(p)
+        rotations.append(r)
+    return np.array(origins), np.array(rotations)
+
+
+def tool_position(q: FloatArray) -> FloatArray:
+    """The flange (link 7 frame origin) in the cell frame [m]: the tool point of the cell."""
+    return link_frames(q)[0][-1]
+
+
+def link_capsules(q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Segment ends ``a``, ``b`` (8, 3) [m] and radii (8,) [m] of the link capsules for joints ``q`` [rad]."""
+    origins, rotations = link_frames(q)
+    local_a = np.array([c[0] for c in LINK_CAPSULES])
+    local_b = np.array([c[1] for c in LINK_CAPSULES])
+    a = origins + np.einsum("kij,kj->ki", rotations, local_a)
+    b = origins + np.einsum("kij,kj->ki", rotations, local_b)
+    return a, b, np.array([c[2] for c in LINK_CAPSULES])

@@ -1,0 +1,101 @@
+"""Speed and separation monitoring (ISO/TS 15066, 5.5.4): the protective separation distance.
+
+    S_p = S_h + S_r + S_s + C + Z_d + Z_r
+
+* S_h = v_h (T_r + T_s): the human's motion while the robot reacts and stops. v_h is the
+  ISO 13855 approach speed: 2.0 m/s when the separation is under 0.5 m, 1.6 m/s beyond;
+* S_r = v_r T_r: the robot's motion during the reaction time T_r (sensing, control loop
+  and controller scan, measured by the caller);
+* S_s = v_r^2 / (2 a_s), T_s = v_r / a_s: stopping at the constant deceleration a_s that
+  the service's speed override applies (the stop law this module assumes);
+* C: intrusion distance, the part of the body beyond what the envelope models;
+* Z_d: the human position uncertainty (3 sigma of the sensing); Z_r: the robot's.
+
+``allowed_speed`` inverts S_p(v_r) <= separation for the largest robot speed. Pure
+functions, SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+# The hand beyond the wrist keypoint: a hand is about 0.18 m long (ISO 7250 adult median) and
+# the envelope's wrist capsule (radius 0.06 m) covers the first part of it.
+DEFAULT_INTRUSION = 0.12  # C [m]
+
+
+@dataclass(frozen=True)
+class SsmParameters:
+    """The documented parameters of the separation monitoring."""
+
+    human_speed: float = 1.6  # ISO 13855 approach speed beyond ``near_distance`` [m/s]
+    human_speed_near: float = 2.0  # ISO 13855 approach speed within ``near_distance`` [m/s]
+    near_distance: float = 0.5  # [m]
+    stop_deceleration: float = 2.0  # a_s: deceleration of the tool in a monitored stop [m/s^2]
+    intrusion: float = DEFAULT_INTRUSION  # C [m]
+    robot_uncertainty: float = 0.005  # Z_r: joint feedback and link model [m]
+
+
+@dataclass(frozen=True)
+class ProtectiveSeparation:
+    """S_p and its terms [m], with the times and speeds they came from."""
+
+    s_h: float
+    s_r: float
+    s_s: float
+    c: float
+    z_d: float
+    z_r: float
+    reaction_time: float  # T_r [s]
+    stopping_time: float  # T_s [s]
+    human_speed: float  # v_h [m/s]
+    robot_speed: float  # v_r [m/s]
+
+    @property
+    def total(self) -> float:
+        """S_p [m]."""
+        return self.s_h + self.s_r + self.s_s + self.c + self.z_d + self.z_r
+
+    def as_dict(self) -> dict[str, float]:
+        """The terms, S_p and the inputs, rounded for a report [m, s, m/s]."""
+        keys = ("s_h", "s_r", "s_s", "c", "z_d", "z_r", "reaction_time", "stopping_time", "human_speed",
+                "robot_speed")
+        out = {k: round(float(getattr(self, k)), 4) for k in keys}
+        out["s_p"] = round(self.total, 4)
+        return out
+
+
+def approach_speed(separation: float, p: SsmParameters) -> float:
+    """v_h [m/s] for the current separation [m] (ISO 13855)."""
+    return p.human_speed_near if separation < p.near_distance else p.human_speed
+
+
+def protective_separation(robot_speed: float, separation: float, reaction_time: float, sensing_uncertainty: float,
+                          p: SsmParameters) -> ProtectiveSeparation:
+    """S_p for a robot moving at ``robot_speed`` [m/s] with ``reaction_time`` [s] and Z_d [m]."""
+    v_r = max(float(robot_speed), 0.0)
+    v_h = approach_speed(separation, p)
+    t_s = v_r / p.stop_deceleration
+    return ProtectiveSeparation(
+        s_h=v_h * (reaction_time + t_s), s_r=v_r * reaction_time, s_s=v_r * v_r / (2 * p.stop_deceleration),
+        c=p.intrusion, z_d=sensing_uncertainty, z_r=p.robot_uncertainty,
+        reaction_time=reaction_time, stopping_time=t_s, human_speed=v_h, robot_speed=v_r,
+    )
+
+
+def allowed_speed(separation: float, reaction_time: float, sensing_uncertainty: float, p: SsmParameters) -> float:
+    """The largest robot speed [m/s] with S_p <= ``separation`` [m]; 0 when even standing still is too close.
+
+    S_p(v) = v^2 / (2 a) + (v_h / a + T_r) v + v_h T_r + C + Z_d + Z_r is increasing in v:
+    the positive root of S_p(v) = separation.
+    """
+    if not math.isfinite(separation):
+        return math.inf
+    v_h = approach_speed(separation, p)
+    a = p.stop_deceleration
+    slack = separation - (v_h * reaction_time + p.intrusion + sensing_uncertainty + p.robot_uncertainty)
+    if slack <= 0.0:
+        return 0.0
+    qa, qb = 1.0 / (2 * a), v_h / a + reaction_time
+    return (-qb + math.sqrt(qb * qb + 4 * qa * slack)) / (2 * qa)
