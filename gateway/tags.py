@@ -8,7 +8,7 @@ from SI (wire = SI * scale) and is applied only in ``gateway.codec``.
 
 Blocks:
 
-* ``setpoint`` holding registers 0..23, written by the service only;
+* ``setpoint`` holding registers 0..25, written by the service only;
 * ``feedback`` holding registers 100..123, written by the PLC emulator only, and mirrored
   by the gateway into the input registers 0..23 that every client reads.
 """
@@ -86,7 +86,10 @@ SETPOINT_TAGS: tuple[Tag, ...] = (
     *_xyz("setpoint", "setpoint", 4, "mm", MM, "tool position setpoint"),
     *_xyz("setpoint", "setpoint_v", 10, "mm/s", MM, "tool velocity setpoint"),
     *_xyz("setpoint", "setpoint_a", 16, "mm/s^2", MM, "tool acceleration setpoint"),
-    Tag("min_separation", "setpoint", 22, "float32", "mm", MM, "current minimum human-robot separation"),
+    Tag("min_separation", "setpoint", 22, "float32", "mm", MM,
+        "minimum separation between the arm's link capsules and the human envelope"),
+    Tag("protective_separation", "setpoint", 24, "float32", "mm", MM,
+        "ISO/TS 15066 protective separation distance S_p at the commanded speed"),
 )
 
 FEEDBACK_TAGS: tuple[Tag, ...] = (

@@ -27,11 +27,13 @@ from gateway import codec, tags
 from gateway.client import tag_client
 from gateway.tags import CommandMode, Status
 
-from .core.envelope import Envelope, build_envelope, predicted_envelope
+from .core.envelope import SIGMA_FACTOR, Envelope, build_envelope, predicted_envelope
 from .core.fusion import NodeFilter
 from .core.geometry import FloatArray
+from .core.kinematics import N_JOINTS, link_capsules
 from .core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
-from .core.trajectory import Trajectory
+from .core.ssm import ProtectiveSeparation, allowed_speed, protective_separation
+from .core.trajectory import DEFAULT_MAX_ACCELERATION, Trajectory
 from .metrics import METRICS
 from .settings import Settings
 
@@ -46,6 +48,10 @@ SHORTCUT_MARGIN = 0.03  # extra clearance a shortcut must keep [m]
 SHORTCUT_GAIN = 0.3  # a shorter trajectory is adopted when it arrives this much earlier [s]
 LATENESS_SAMPLES = 20000  # tick lateness samples kept for the statistics [-]
 CHECK_PERIOD = 0.02  # sampling of the remaining trajectory in the clearance check [s]
+STATS_PERIOD = 10  # ticks between two updates of the measured latencies used in T_r [-]
+CREEP_SPEED = 0.03  # an arm allowed less than this stops (monitored standstill) rather than creeps [m/s]
+TRACKING_BAND = 0.07  # the override aims this far inside S_p: the arm lags its setpoint by a scan or two [m]
+HUMAN_STATS = 500  # human updates kept to measure the sensing latency [-]
 
 
 @dataclass
@@ -114,6 +120,26 @@ class Controller:
         self._preview: tuple[int, list[list[float]]] = (0, [])
         self._last_scan = -1.0
         self._last_scan_change = time.monotonic()  # the PLC has written its feedback at least once
+        # Speed and separation monitoring (ISO/TS 15066), updated every tick.
+        self.envelope_body: Envelope = Envelope.empty()  # measured keypoints, not inflated: Z_d is added apart
+        self.sensing_z = settings.sensing_uncertainty  # Z_d [m]
+        self.ssm_params = settings.ssm
+        self.override = 1.0  # speed override applied to the trajectory clock [-]
+        self.ssm: ProtectiveSeparation | None = None  # S_p at the current speed and its terms
+        self.ssm_rest = float("inf")  # S_p(0): standing still is safe above this separation [m]
+        self.tool_separation = float("inf")  # commanded tool point to the (inflated) envelope [m]
+        self.slowed = False
+        self.stop_request: str | None = None  # a controlled stop under way: brake along the path, then stop
+        self._last_sp_now: float | None = None
+        self._scans: deque[tuple[float, int]] = deque(maxlen=256)  # (monotonic time, scan counter)
+        self._scan_period = settings.plc_scan_period  # measured from the scan counter; the configured one until then [s]
+        self._lateness_p99 = settings.tick_period  # measured; one period until measured [s]
+        self._stats_countdown = 0
+        self._last_tool: tuple[float, FloatArray] | None = None
+        self._human_arrivals: deque[tuple[float, float]] = deque(maxlen=HUMAN_STATS)  # (age, interval) [s]
+        self._last_arrival: float | None = None
+        self._sensing_p99 = settings.human_max_age  # measured; the oldest accepted until measured [s]
+        self.tool_speed = 0.0  # measured from the feedback [m/s]
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -130,8 +156,14 @@ class Controller:
         self.human_velocity = velocity
         self.envelope = predicted_envelope(keypoints, velocity, sigma, self.settings.prediction_horizon)
         self.envelope_now = build_envelope(keypoints, sigma)
+        self.envelope_body = build_envelope(keypoints, None)
+        self.sensing_z = (SIGMA_FACTOR * max(sigma.values()) if sigma else self.settings.sensing_uncertainty)
         self.human = {"keypoints": keypoints, "sigma": sigma}
         self.human_time = stamp
+        arrival = time.time()
+        if self._last_arrival is not None:
+            self._human_arrivals.append((max(arrival - stamp, 0.0), arrival - self._last_arrival))
+        self._last_arrival = arrival
 
     def check_human(self, keypoints: dict, stamp: float, now: float) -> str | None:
         """Why a human sample cannot be trusted (naming the field), or None. Wall-clock times [s].
@@ -185,10 +217,11 @@ class Controller:
         """Commanded (p, v, a) a few ticks ahead and the monotonic time they belong to."""
         lead = REPLAN_LEAD_TICKS * self.settings.tick_period
         if self.traj is not None and self.mode == "moving":
-            t = now + lead - self.traj_t0
+            s = self.override
+            t = now + lead * s - self.traj_t0
             if t < self.traj.duration:
                 p, v, a = self.traj.at_time(t)
-                return p, v, a, now + lead
+                return p, v * s, a * s * s, now + lead
         p = self.commanded[0] if self.commanded is not None else self._tool()
         return np.asarray(p), np.zeros(3), np.zeros(3), now
 
@@ -237,6 +270,15 @@ class Controller:
         """
         if self._replanning or self.move is None:
             return None
+        if self.mode != "moving" and not self.ssm_clear():
+            # Standing still is all that is safe: do not start (or resume) until the separation is back.
+            reason = (f"separation {self.separation:.3f} m under S_p(0) {self.ssm_rest:.3f} m + "
+                      f"{self.settings.ssm_resume_margin:.3f} m (ISO/TS 15066)")
+            if self.mode != "stopped":
+                self.protective_stop(reason)
+            if self.move.state in ("planning", "moving"):
+                self.move.state = "stopped"
+            return None
         self._replanning = True
         try:
             now = time.monotonic()
@@ -260,7 +302,12 @@ class Controller:
                     return result
             if result.ok and result.trajectory is not None:
                 first = move.state == "planning"
+                # Keep the commanded speed continuous: the override may have fallen while this plan was made.
+                v_now = float(np.linalg.norm(self.commanded[1])) if self.commanded is not None else 0.0
+                v_new = float(np.linalg.norm(result.trajectory.at_time(max(time.monotonic() - t_switch, 0.0))[1]))
+                self.override = 1.0 if v_new < 1e-3 else min(1.0, v_now / v_new)
                 self.traj, self.traj_t0 = result.trajectory, t_switch
+                self.stop_request = None
                 self.mode = "moving"
                 move.state, move.planner = "moving", result.planner
                 if not first:
@@ -270,6 +317,10 @@ class Controller:
                                          result.planner, result.waypoints.tolist(), self.human))
                 log.info("%s (%s): %s, %d waypoints, %.2f s", "plan" if first else "replan", reason,
                          result.planner, len(result.waypoints), result.trajectory.duration)
+            elif self.mode == "moving" and self.traj is not None:
+                # A controlled stop (ISO 10218 category 2): brake along the path at the monitored
+                # deceleration, then hold; a plan that succeeds meanwhile takes over.
+                self.stop_request = f"no safe trajectory: {result.reason}"
             else:
                 self.protective_stop(f"no safe trajectory: {result.reason}")
                 move.state = "stopped"
@@ -287,20 +338,130 @@ class Controller:
         if self.mode != "stopped" or not self.operator_hold:
             self.last_stop_reason = reason  # an operator stop keeps its reason until the operator resumes
         self.mode = "stopped"
+        self.stop_request = None
         self.traj = None
         if self.move is not None and self.move.state in ("planning", "moving"):
             self.move.state = "stopped"
         self.commanded = (self._tool(), np.zeros(3), np.zeros(3))
+
+    # ------------------------------------------------------------------ speed and separation monitoring
+    def reaction_time(self) -> float:
+        """T_r [s]: sensing latency, one control tick and its p99 lateness, two PLC scans.
+
+        All measured: the sensing latency is the larger of the current data's age and the p99
+        of (age on arrival + interval between updates) over the last updates; the lateness comes
+        from the control task's own record, the scan period from the PLC's scan counter.
+        """
+        s = self.settings
+        age = s.human_max_age if self.human_time is None else max(time.time() - self.human_time, 0.0)
+        sensing = min(max(age, self._sensing_p99), s.human_max_age)
+        return sensing + s.tick_period + self._lateness_p99 + 2 * self._scan_period
+
+    def _update_latencies(self) -> None:
+        """Refresh the measured tick lateness p99 and PLC scan period (every ``STATS_PERIOD`` ticks)."""
+        self._stats_countdown -= 1
+        if self._stats_countdown > 0:
+            return
+        self._stats_countdown = STATS_PERIOD
+        if len(self.lateness) >= STATS_PERIOD:
+            recent = np.fromiter(itertools.islice(reversed(self.lateness), 2000), float)
+            self._lateness_p99 = float(np.percentile(recent, 99))
+        if len(self._human_arrivals) >= 20:
+            x = np.array(self._human_arrivals)
+            self._sensing_p99 = float(np.percentile(x[:, 0] + x[:, 1], 99))
+        if len(self._scans) >= 2:
+            (t0, n0), (t1, n1) = self._scans[0], self._scans[-1]
+            counted = (n1 - n0) & 0xFFFF
+            if counted > 0 and t1 - t0 > 0.2:
+                self._scan_period = (t1 - t0) / counted
+
+    def link_separation(self) -> float:
+        """Minimum distance [m] between the arm's link capsules (from the feedback joints) and the human body."""
+        fb = self.feedback
+        if self.envelope_body.is_empty:
+            return float("inf")
+        if fb is None or any(f"q{j}" not in fb for j in range(1, N_JOINTS + 1)):
+            return float(self.envelope_body.distance(self._tool()))  # no joints known: the tool point only
+        q = np.array([fb[f"q{j}"] for j in range(1, N_JOINTS + 1)])
+        a, b, r = link_capsules(q)
+        return float(np.min(self.envelope_body.segment_distance(a, b) - r))
+
+    def ssm_clear(self) -> bool:
+        """True when standing still is safe with margin: the separation now is above S_p(0) + the resume margin."""
+        self.separation = self.link_separation()
+        self.ssm_rest = protective_separation(0.0, self.separation, self.reaction_time(), self.sensing_z,
+                                              self.ssm_params).total
+        return self.separation >= self.ssm_rest + self.settings.ssm_resume_margin
+
+    def _monitor(self, dt: float) -> None:
+        """S_p at the current speed, and the speed override that keeps the separation above it.
+
+        The override slows the trajectory's clock: it falls at most as fast as the monitored
+        stop's deceleration and rises at most at the planning acceleration. When even a
+        standing arm is too close (separation under S_p(0)) the arm is stopped.
+        """
+        p = self.ssm_params
+        self.separation = self.link_separation()
+        t_r, z_d = self.reaction_time(), self.sensing_z
+        v_cmd = float(np.linalg.norm(self.commanded[1])) if self.commanded is not None else 0.0
+        v_r = max(v_cmd, self.tool_speed)
+        self.ssm = protective_separation(v_r, self.separation, t_r, z_d, p)
+        self.ssm_rest = protective_separation(0.0, self.separation, t_r, z_d, p).total
+        if self.mode != "moving" or self.traj is None:
+            return
+        if self.separation < self.ssm_rest:
+            self.protective_stop(f"separation {self.separation:.3f} m under S_p(0) {self.ssm_rest:.3f} m "
+                                 "(ISO/TS 15066)")
+            return
+        v_allowed = allowed_speed(self.separation - TRACKING_BAND, t_r, z_d, p)
+        if self.stop_request is not None:
+            v_allowed = 0.0
+            if v_cmd < CREEP_SPEED:
+                self.protective_stop(self.stop_request)
+                return
+        if v_allowed < CREEP_SPEED:
+            v_allowed = 0.0  # brake to a standstill rather than creep towards S_p(0)
+            if v_cmd < CREEP_SPEED:
+                self.protective_stop(f"separation {self.separation:.3f} m allows under {CREEP_SPEED:.2f} m/s "
+                                     f"(S_p(0) {self.ssm_rest:.3f} m, ISO/TS 15066): monitored standstill")
+                return
+        _, v_traj_vec, _ = self.traj.at_time(self.time_on_trajectory(time.monotonic()))
+        v_traj = max(float(np.linalg.norm(v_traj_vec)), 0.01)
+        target = min(1.0, v_allowed / v_traj)
+        down = p.stop_deceleration / v_traj * dt
+        up = DEFAULT_MAX_ACCELERATION / v_traj * dt
+        self.override = float(np.clip(target, self.override - down, self.override + up))
+        self.override = min(max(self.override, 0.0), 1.0)
+        self.traj_t0 += (1.0 - self.override) * dt  # the trajectory's clock runs at the override
+        slowed = self.override < 0.99
+        if slowed != self.slowed:
+            self.slowed = slowed
+            log.info("ssm: %s (separation %.3f m, S_p %.3f m, allowed %.3f m/s)",
+                     "slowing" if slowed else "full speed again", self.separation, self.ssm.total, v_allowed)
+            self.events.append(Event(time.time(), "slow" if slowed else "speed", self._tool().tolist(),
+                                     f"separation {self.separation:.3f} m, S_p {self.ssm.total:.3f} m"))
+
+    def time_on_trajectory(self, now: float) -> float:
+        """Time on the active trajectory [s] at monotonic ``now``."""
+        return now - self.traj_t0
 
     # ------------------------------------------------------------------ the control task
     def setpoint(self, now: float) -> tuple[dict[str, float], bool]:
         """The setpoint block for this tick, and whether it changed."""
         if self.commanded is None:
             self.commanded = (self._tool(), np.zeros(3), np.zeros(3))
+        dt = 0.0 if self._last_sp_now is None else min(max(now - self._last_sp_now, 0.0), 0.1)
+        self._last_sp_now = now
+        if self.mode == "moving" and self.human_time is not None:
+            age = time.time() - self.human_time
+            if age > self.settings.human_max_age:
+                self.protective_stop(f"human data stale: the last sample is {age:.3f} s old")
+        self._monitor(dt)
         if self.mode == "moving" and self.traj is not None:
             t = now - self.traj_t0
             p, v, a = self.traj.at_time(t)
-            self.commanded = (p, v, a)
+            o = self.override
+            self.commanded = (p, v * o, a * o * o)
             if t >= self.traj.duration:
                 fb = self.feedback or {}
                 if int(fb.get("status", 0)) & Status.AT_TARGET and self.move is not None:
@@ -308,24 +469,23 @@ class Controller:
                     self.mode, self.traj = "idle", None
                     self.commanded = (p, np.zeros(3), np.zeros(3))
         p, v, a = self.commanded
-        self.separation = float(self.envelope_now.distance(p)) if not self.envelope_now.is_empty else float("inf")
-        if self.mode == "moving" and self.human_time is not None:
-            age = time.time() - self.human_time
-            if age > self.settings.human_max_age:
-                self.protective_stop(f"human data stale: the last sample is {age:.3f} s old")
-                p, v, a = self.commanded
-        if self.mode == "moving" and self.separation < self.settings.stop_distance:
+        self.tool_separation = (float(self.envelope_now.distance(p)) if not self.envelope_now.is_empty
+                                else float("inf"))
+        if self.mode == "moving" and self.tool_separation < self.settings.stop_distance:
             # Whatever the planner thought: the tool is now too close to the human as measured.
-            self.protective_stop(f"separation {self.separation:.3f} m under {self.settings.stop_distance:.3f} m")
+            self.protective_stop(f"tool separation {self.tool_separation:.3f} m under "
+                                 f"{self.settings.stop_distance:.3f} m")
             p, v, a = self.commanded
         mode = {"moving": CommandMode.RUN, "stopped": CommandMode.PROTECTIVE_STOP}.get(self.mode, CommandMode.HOLD)
         changed = self.last_setpoint is None or not np.array_equal(self.last_setpoint, p)
         if changed:
             self.seq = (self.seq + 1) & 0xFFFF
             self.last_setpoint = np.array(p)
+        override = self.override if self.mode == "moving" else 0.0
         block = {
             "heartbeat": self.heartbeat, "command_seq": self.seq, "command_mode": int(mode),
-            "speed_override": 1.0, "min_separation": min(self.separation, 10.0),
+            "speed_override": override, "min_separation": min(self.separation, 10.0),
+            "protective_separation": min(self.ssm.total if self.ssm is not None else 0.0, 10.0),
         }
         for name, vec in (("setpoint", p), ("setpoint_v", v), ("setpoint_a", a)):
             block.update({f"{name}_{ax}": float(vec[k]) for k, ax in enumerate("xyz")})
@@ -343,6 +503,8 @@ class Controller:
         block, _ = self.setpoint(time.monotonic())
         await client.write_registers(tags.SETPOINT_HR, codec.encode_setpoints(block), device_id=tags.DEVICE_ID)
         METRICS.separation.set(min(self.separation, 10.0))
+        METRICS.protective_separation.set(self.ssm.total if self.ssm is not None else 0.0)
+        METRICS.speed_override.set(block["speed_override"])
         METRICS.heartbeat.set(self.heartbeat)
 
     async def _tick_io(self, client: AsyncModbusTcpClient) -> bool:
@@ -363,6 +525,13 @@ class Controller:
                 self.feedback = fb
                 now = time.monotonic()
                 if fb["scan_counter"] != self._last_scan:
+                    tool = np.array([fb["tool_x"], fb["tool_y"], fb["tool_z"]])
+                    if self._last_tool is not None:  # on the PLC's clock: scans times the measured period
+                        scans = (int(fb["scan_counter"]) - int(self._last_tool[0])) & 0xFFFF
+                        elapsed = max(scans, 1) * min(self._scan_period, self.settings.tick_period)  # never slower
+                        self.tool_speed = float(np.linalg.norm(tool - self._last_tool[1])) / elapsed
+                    self._last_tool = (float(fb["scan_counter"]), tool)
+                    self._scans.append((now, int(fb["scan_counter"])))
                     self._last_scan, self._last_scan_change = fb["scan_counter"], now
                 elif now - self._last_scan_change > self.settings.plc_timeout:
                     return False  # the PLC has stopped scanning: its feedback is not the arm any more
@@ -394,12 +563,13 @@ class Controller:
                 late = max(0.0, now - next_t)
                 self.lateness.append(late)
                 METRICS.tick_lateness.observe(late)
+                self._update_latencies()
                 link_ok = await self._tick_io(client)
                 if not link_ok and self.mode == "moving":
                     stalled = client.connected and self.plc_seen
                     self.protective_stop("PLC not scanning" if stalled else "controller link lost")
                 if link_ok and self.mode == "stopped" and self.move is not None and self.move.state == "stopped" \
-                        and not self.operator_hold and now - self._last_resume > RESUME_PERIOD:
+                        and not self.operator_hold and now - self._last_resume > RESUME_PERIOD and self.ssm_clear():
                     self._last_resume = now  # try to resume by itself, without waiting for a human update
                     asyncio.get_running_loop().create_task(self.replan("resume"), name="resume")
                 METRICS.ticks.inc()

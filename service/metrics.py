@@ -21,7 +21,12 @@ class _Metrics:
         self.replans = Counter("spader_replans", "trajectories recomputed during a move", registry=r)
         self.protective_stops = Counter("spader_protective_stops", "protective stops commanded", registry=r)
         self.human_updates = Counter("spader_human_updates", "accepted human updates", registry=r)
-        self.separation = Gauge("spader_separation_meters", "tool to human envelope distance [m]", registry=r)
+        self.separation = Gauge("spader_separation_meters",
+                                "minimum distance between the arm's link capsules and the human [m]", registry=r)
+        self.protective_separation = Gauge("spader_protective_separation_meters",
+                                           "ISO/TS 15066 protective separation distance S_p [m]", registry=r)
+        self.speed_override = Gauge("spader_speed_override_ratio", "speed override applied to the trajectory [-]",
+                                    registry=r)
         self.heartbeat = Gauge("spader_heartbeat", "service heartbeat tag", registry=r)
 
 

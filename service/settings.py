@@ -13,6 +13,7 @@ from models import SHIPPED_MODEL
 
 from .core.envelope import DEFAULT_CLEARANCE
 from .core.grid import DEFAULT_GRID
+from .core.ssm import DEFAULT_INTRUSION, SsmParameters
 
 FLANGE_RADIUS = 0.05  # radius of the arm's last link around the tool point [m]
 
@@ -32,11 +33,21 @@ class Settings(BaseSettings):
     clearance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS, ge=0.0, le=0.5)  # [m]
     # Every tick: a commanded tool point closer than this to the measured envelope stops the arm.
     stop_distance: float = Field(default=DEFAULT_CLEARANCE + FLANGE_RADIUS / 2, ge=0.0, le=0.5)  # [m]
+    plc_scan_period: float = Field(default=0.01, gt=0.0, le=1.0)  # the PLC's scan, until measured from its counter [s]
     plc_timeout: float = Field(default=0.1, gt=0.0, le=5.0)  # a scan counter frozen this long is a stalled PLC [s]
     human_max_age: float = Field(default=0.2, gt=0.0, le=5.0)  # human data older than this is not trusted [s]
     future_tolerance: float = Field(default=0.05, ge=0.0, le=1.0)  # a sample this far in the future is accepted [s]
     max_human_speed: float = Field(default=3.0, gt=0.0, le=20.0)  # faster keypoints are a sensing fault [m/s]
     prediction_horizon: float = Field(default=0.3, ge=0.0, le=2.0)  # human motion predicted this far [s]
+    # Speed and separation monitoring (ISO/TS 15066), see service/core/ssm.py.
+    ssm_human_speed: float = Field(default=1.6, gt=0.0, le=5.0)  # approach speed beyond 0.5 m [m/s]
+    ssm_human_speed_near: float = Field(default=2.0, gt=0.0, le=5.0)  # approach speed within 0.5 m [m/s]
+    ssm_stop_deceleration: float = Field(default=2.0, gt=0.0, le=20.0)  # monitored stop deceleration [m/s^2]
+    ssm_intrusion: float = Field(default=DEFAULT_INTRUSION, ge=0.0, le=1.0)  # C [m]
+    ssm_robot_uncertainty: float = Field(default=0.005, ge=0.0, le=0.1)  # Z_r [m]
+    # Z_d when the keypoints come without a standard deviation: the keypoint source's accuracy [m].
+    sensing_uncertainty: float = Field(default=0.02, ge=0.0, le=0.5)
+    ssm_resume_margin: float = Field(default=0.05, ge=0.0, le=0.5)  # a stopped arm resumes above S_p(0) + this [m]
     model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
     token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open
 
@@ -46,6 +57,12 @@ class Settings(BaseSettings):
         if not 0 <= v <= 65535:
             raise ValueError(f"port {v} is not in 0..65535")
         return v
+
+    @property
+    def ssm(self) -> SsmParameters:
+        """The separation-monitoring parameters."""
+        return SsmParameters(self.ssm_human_speed, self.ssm_human_speed_near, 0.5, self.ssm_stop_deceleration,
+                             self.ssm_intrusion, self.ssm_robot_uncertainty)
 
     @property
     def box_lo(self) -> np.ndarray:

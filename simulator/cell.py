@@ -121,6 +121,7 @@ def run_cell(scenario_name: str, out: Path, timeout: float, view: bool = False) 
         time.sleep(0.3)  # a few more scans of the arm at rest
     rows = [json.loads(line) for line in record.read_text().splitlines()] if record.exists() else []
     report = summarise(sc, rows, move_state, cell)
+    report["t0"] = t0  # wall-clock time of scenario time 0 [s]
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     plot(sc, rows, cell, out)
     return report
@@ -152,6 +153,7 @@ def summarise(sc, rows: list[dict], move: dict, cell: dict) -> dict:  # noqa: AN
         "clearance_m": DEFAULT_CLEARANCE,
         "collisions": int(np.sum(dist <= 0.0)),
         "peak_tool_speed_mps": float(speed.max()) if len(speed) else 0.0,
+        "slowed_scans": int(sum(1 for r in rows if r.get("mode") == 1 and 0.0 < r.get("override", 1.0) < 0.95)),
         "scans": len(rows),
         "plc_scan_lateness_ms": {"p50": float(np.percentile(lateness, 50) * 1e3),
                                  "p99": float(np.percentile(lateness, 99) * 1e3)},

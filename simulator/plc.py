@@ -83,7 +83,7 @@ class Plc:
     ik_target: np.ndarray | None = None  # the speed-limited point the arm is driven to [m]
     status: int = 0
     fault: int = 0
-    records: list[dict] = field(default_factory=list)
+    stop: asyncio.Event = field(default_factory=asyncio.Event)  # set by SIGTERM: finish the scan, then end
 
 
 def build_plc(settings: PlcSettings) -> Plc:
@@ -173,13 +173,20 @@ def feedback(plc: Plc) -> dict[str, float]:
 
 
 async def run_plc(plc: Plc) -> None:
-    """Scan until cancelled; reconnects to the gateway with backoff, holding the arm meanwhile."""
+    """Scan until ``plc.stop``; reconnects to the gateway with backoff, holding the arm meanwhile.
+
+    The record is written row by row as the scans go, so a run that is killed keeps its rows.
+    """
     s = plc.settings
     scenario = SCENARIOS[s.scenario] if s.scenario else None
     client = tag_client(s.gateway_host, s.gateway_port, s.source_address)
     next_t = time.monotonic()
+    record = None
+    if s.record is not None:
+        s.record.parent.mkdir(parents=True, exist_ok=True)
+        record = s.record.open("w")
     try:
-        while True:
+        while not plc.stop.is_set():
             now = time.monotonic()
             sp = None
             try:
@@ -208,23 +215,23 @@ async def run_plc(plc: Plc) -> None:
                 with contextlib.suppress(ModbusException, OSError):
                     await client.write_registers(tags.FEEDBACK_HR, codec.encode_feedback(fb),
                                                  device_id=tags.DEVICE_ID)
-            if s.record is not None:
-                plc.records.append({"t": time.time(), "sim_t": plc.scan * s.scan_period, "scan": plc.scan,
+            if record is not None:
+                record.write(json.dumps({"t": time.time(), "sim_t": plc.scan * s.scan_period, "scan": plc.scan,
                                     "status": plc.status, "fault": int(plc.fault),
                                     "tool": [fb["tool_x"], fb["tool_y"], fb["tool_z"]],
                                     "setpoint": [sp["setpoint_x"], sp["setpoint_y"], sp["setpoint_z"]],
                                     "setpoint_v": [sp["setpoint_v_x"], sp["setpoint_v_y"], sp["setpoint_v_z"]],
                                     "setpoint_a": [sp["setpoint_a_x"], sp["setpoint_a_y"], sp["setpoint_a_z"]],
-                                    "human_distance": distance, "lateness": time.monotonic() - next_t})
+                                    "separation": sp["min_separation"], "s_p": sp["protective_separation"],
+                                    "override": sp["speed_override"], "mode": int(sp["command_mode"]),
+                                    "human_distance": distance, "lateness": time.monotonic() - next_t}) + "\n")
             next_t += s.scan_period
-            await asyncio.sleep(max(0.0, next_t - time.monotonic()))
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(plc.stop.wait(), max(0.0, next_t - time.monotonic()))
     finally:
         client.close()
-        if s.record is not None:
-            s.record.parent.mkdir(parents=True, exist_ok=True)
-            with s.record.open("w") as f:
-                for row in plc.records:
-                    f.write(json.dumps(row) + "\n")
+        if record is not None:
+            record.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -253,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     task = loop.create_task(run_plc(plc), name="plc-scan")
     import signal
 
-    loop.add_signal_handler(signal.SIGTERM, task.cancel)
+    loop.add_signal_handler(signal.SIGTERM, plc.stop.set)
     with contextlib.suppress(asyncio.CancelledError, KeyboardInterrupt):
         loop.run_until_complete(task)
     loop.close()

@@ -25,6 +25,7 @@ class Scenario:
     move_at: float = 0.5  # scenario time at which the move is commanded [s]
     transition: float = 0.6  # time a hand takes from one key pose to the next [s]
     duration: float = 20.0  # the scenario ends at the latest here [s]
+    walk: bool = False  # constant speed between key poses (a walk) instead of a smoothstep (a reach)
 
     def human_at(self, t: float) -> Pose:
         """Head and wrists [m] at scenario time ``t`` [s]."""
@@ -35,14 +36,16 @@ class Scenario:
             if t < t1:
                 # hold p0, then move to p1 during the last ``transition`` seconds before t1
                 s = np.clip((t - (t1 - self.transition)) / self.transition, 0.0, 1.0)
-                s = s * s * (3 - 2 * s)
+                if not self.walk:
+                    s = s * s * (3 - 2 * s)
                 return {k: tuple(float(v) for v in (1 - s) * np.array(p0[k]) + s * np.array(p1[k])) for k in p0}
         return dict(keys[-1][1])
 
 
-_HEAD = (0.22, 0.7, 0.62)  # operator standing at the cell's y+ side
-_REST_LEFT = (0.3, 0.66, 0.2)
-_REST_RIGHT = (0.05, 0.62, 0.12)
+# The operator stands at the cell's y+ side, hands resting on their own bench beside it.
+_HEAD = (0.22, 0.85, 0.62)
+_REST_LEFT = (0.3, 0.8, 0.2)
+_REST_RIGHT = (0.05, 0.78, 0.12)
 
 FIG17 = Scenario(
     "fig17",
@@ -54,7 +57,9 @@ FIG17 = Scenario(
         (1.2, {"head": _HEAD, "left_wrist": (0.27, 0.24, 0.28), "right_wrist": _REST_RIGHT}),
         # second: the right hand comes in further along, the left one withdraws
         (3.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": (0.35, 0.3, 0.2)}),
-        (20.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": (0.35, 0.3, 0.2)}),
+        # last: the task done, both hands back on the bench
+        (6.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}),
+        (20.0, {"head": _HEAD, "left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}),
     ),
 )
 
@@ -78,4 +83,23 @@ FIG15 = Scenario(
     ),
 )
 
-SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15)}
+
+def _shifted(pose: Pose, dy: float) -> Pose:
+    return {k: (v[0], v[1] + dy, v[2]) for k, v in pose.items()}
+
+
+# ISO/TS 15066 check: the operator walks straight at the moving arm at the ISO 13855 speed of
+# 1.6 m/s from outside the cell, stops with a hand beside the arm's path, and walks away again.
+APPROACH_SPEED = 1.6  # [m/s]
+APPROACH_DISTANCE = 1.0  # [m]
+_INSIDE: Pose = {"head": (0.25, 0.62, 0.62), "left_wrist": (0.28, 0.36, 0.42), "right_wrist": (0.2, 0.34, 0.3)}
+_OUTSIDE = _shifted(_INSIDE, APPROACH_DISTANCE)
+_WALK = APPROACH_DISTANCE / APPROACH_SPEED
+APPROACH = Scenario(
+    "approach", start=(0.05, 0.12, 0.35), goal=(0.45, 0.12, 0.35),
+    keys=((0.0, _OUTSIDE), (0.9, _OUTSIDE), (0.9 + _WALK, _INSIDE), (3.5, _INSIDE), (3.5 + _WALK, _OUTSIDE),
+          (20.0, _OUTSIDE)),
+    transition=_WALK, walk=True,
+)
+
+SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH)}

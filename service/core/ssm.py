@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-# The hand beyond the wrist keypoint: a hand is about 0.18 m long (ISO 7250 adult median) and
-# the envelope's wrist capsule (radius 0.06 m) covers the first part of it.
-DEFAULT_INTRUSION = 0.12  # C [m]
+# The hand beyond the envelope: the wrist capsule's 0.06 m radius and C together reach 0.11 m
+# past the wrist keypoint, the palm to the knuckles of an adult hand (ISO 7250). Configurable.
+DEFAULT_INTRUSION = 0.05  # C [m]
 
 
 @dataclass(frozen=True)

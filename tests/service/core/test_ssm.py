@@ -19,13 +19,13 @@ def test_terms_by_hand() -> None:
     assert math.isclose(sp.s_h, 2.0 * (0.05 + t_s))
     assert math.isclose(sp.s_r, 0.2 * 0.05)
     assert math.isclose(sp.s_s, 0.2**2 / 4.0)
-    assert math.isclose(sp.total, sp.s_h + sp.s_r + sp.s_s + 0.12 + 0.02 + 0.005)
+    assert math.isclose(sp.total, sp.s_h + sp.s_r + sp.s_s + 0.05 + 0.02 + 0.005)
     assert protective_separation(0.2, 0.6, 0.05, 0.02, P).human_speed == 1.6  # ISO 13855 beyond 0.5 m
 
 
 def test_at_rest_only_the_human_moves() -> None:
     sp = protective_separation(0.0, 0.3, 0.05, 0.0, P)
-    assert math.isclose(sp.total, 2.0 * 0.05 + 0.12 + 0.005)
+    assert math.isclose(sp.total, 2.0 * 0.05 + 0.05 + 0.005)
     assert allowed_speed(sp.total - 1e-6, 0.05, 0.0, P) == 0.0
     assert allowed_speed(math.inf, 0.05, 0.0, P) == math.inf
 
