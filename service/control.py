@@ -132,7 +132,7 @@ class Controller:
         self.stop_request: str | None = None  # a controlled stop under way: brake along the path, then stop
         self._last_sp_now: float | None = None
         self._scans: deque[tuple[float, int]] = deque(maxlen=256)  # (monotonic time, scan counter)
-        self._scan_period = settings.plc_scan_period  # measured from the scan counter; the configured one until then [s]
+        self._scan_period = settings.plc_scan_period  # measured from the scan counter; configured until then [s]
         self._lateness_p99 = settings.tick_period  # measured; one period until measured [s]
         self._stats_countdown = 0
         self._last_tool: tuple[float, FloatArray] | None = None
