@@ -357,12 +357,8 @@ class Controller:
         sensing = min(max(age, self._sensing_p99), s.human_max_age)
         return sensing + s.tick_period + self._lateness_p99 + 2 * self._scan_period
 
-    def _update_latencies(self) -> None:
-        """Refresh the measured tick lateness p99 and PLC scan period (every ``STATS_PERIOD`` ticks)."""
-        self._stats_countdown -= 1
-        if self._stats_countdown > 0:
-            return
-        self._stats_countdown = STATS_PERIOD
+    def update_latencies(self) -> None:
+        """Refresh the measured latencies T_r is made of: sensing p99, tick lateness p99, PLC scan period."""
         if len(self.lateness) >= STATS_PERIOD:
             recent = np.fromiter(itertools.islice(reversed(self.lateness), 2000), float)
             self._lateness_p99 = float(np.percentile(recent, 99))
@@ -563,7 +559,10 @@ class Controller:
                 late = max(0.0, now - next_t)
                 self.lateness.append(late)
                 METRICS.tick_lateness.observe(late)
-                self._update_latencies()
+                self._stats_countdown -= 1
+                if self._stats_countdown <= 0:
+                    self._stats_countdown = STATS_PERIOD
+                    self.update_latencies()
                 link_ok = await self._tick_io(client)
                 if not link_ok and self.mode == "moving":
                     stalled = client.connected and self.plc_seen

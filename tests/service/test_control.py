@@ -9,14 +9,15 @@ from service.control import Controller
 from service.settings import Settings
 
 HOME = {"tool_x": 0.1, "tool_y": 0.1, "tool_z": 0.5, "status": 0.0}
-AWAY = {"head": (0.22, 0.7, 0.62), "left_wrist": (0.3, 0.66, 0.2), "right_wrist": (0.05, 0.62, 0.12)}
+AWAY = {"head": (0.22, 0.85, 0.62), "left_wrist": (0.3, 0.8, 0.2), "right_wrist": (0.05, 0.78, 0.12)}
 BLOCKING = {"head": (0.22, 0.7, 0.62), "left_wrist": (0.27, 0.24, 0.3), "right_wrist": (0.05, 0.62, 0.12)}
 
 
 def _steady(c, pose, stamp):
-    """Several updates of a human who has stopped moving (the velocity estimate settles to zero)."""
-    for k in range(8):
-        c.set_human(pose, None, stamp + 0.02 * k)
+    """Updates of a human who has stopped moving (the velocity estimate settles to zero), as they arrive."""
+    for k in range(25):
+        c.set_human(pose, None, stamp + 0.004 * k)
+    c.update_latencies()  # the sensing latency T_r is made of, measured from these arrivals
 
 
 def _controller():
@@ -52,7 +53,7 @@ def test_no_safe_trajectory_is_a_protective_stop_then_resume():
         c = _controller()
         goal = np.array([0.5, 0.4, 0.3])
         on_goal = {"head": (0.5, 0.62, 0.62), "left_wrist": (0.5, 0.4, 0.3), "right_wrist": (0.05, 0.62, 0.12)}
-        c.set_human(on_goal, None, time.time())
+        _steady(c, on_goal, time.time() - 0.1)
         c.start_move(goal)
         await c.replan("new move")
         assert c.mode == "stopped" and "goal" in c.last_stop_reason and c.move.state == "stopped"
