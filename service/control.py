@@ -272,8 +272,8 @@ class Controller:
             return None
         if self.mode != "moving" and not self.ssm_clear():
             # Standing still is all that is safe: do not start (or resume) until the separation is back.
-            reason = (f"separation {self.separation:.3f} m under S_p(0) {self.ssm_rest:.3f} m + "
-                      f"{self.settings.ssm_resume_margin:.3f} m (ISO/TS 15066)")
+            reason = (f"separation {self.separation:.3f} m too close to move off (S_p(0) {self.ssm_rest:.3f} m, "
+                      "ISO/TS 15066)")
             if self.mode != "stopped":
                 self.protective_stop(reason)
             if self.move.state in ("planning", "moving"):
@@ -294,6 +294,8 @@ class Controller:
             METRICS.plan_seconds.observe(time.perf_counter() - t0)
             move = self.move
             if self.operator_hold:  # the operator stopped the cell while this plan was being made
+                return result
+            if self.mode == "stopped" and not self.ssm_clear():  # stopped for the separation meanwhile
                 return result
             if only_if_sooner:
                 old_end = self.traj_t0 + self.traj.duration if self.traj is not None else float("inf")
@@ -383,11 +385,16 @@ class Controller:
         return float(np.min(self.envelope_body.segment_distance(a, b) - r))
 
     def ssm_clear(self) -> bool:
-        """True when standing still is safe with margin: the separation now is above S_p(0) + the resume margin."""
+        """True when the arm may move off: with the resume margin to spare, the separation allows the creep speed.
+
+        The same test as the one that stops it (``_monitor``), ``ssm_resume_margin`` further
+        out, so a resumed arm does not stop again at once.
+        """
         self.separation = self.link_separation()
-        self.ssm_rest = protective_separation(0.0, self.separation, self.reaction_time(), self.sensing_z,
-                                              self.ssm_params).total
-        return self.separation >= self.ssm_rest + self.settings.ssm_resume_margin
+        t_r = self.reaction_time()
+        self.ssm_rest = protective_separation(0.0, self.separation, t_r, self.sensing_z, self.ssm_params).total
+        margin = TRACKING_BAND + self.settings.ssm_resume_margin
+        return allowed_speed(self.separation - margin, t_r, self.sensing_z, self.ssm_params) >= CREEP_SPEED
 
     def _monitor(self, dt: float) -> None:
         """S_p at the current speed, and the speed override that keeps the separation above it.
