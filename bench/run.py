@@ -18,6 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.cell_latency import measure as measure_cell
+from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
 from models import SHIPPED_MODEL
 from service.core.envelope import build_envelope
@@ -178,8 +179,38 @@ def _ruckig_section(r: dict | None) -> list[str]:
     ]
 
 
+def _ompl_section(r: dict | None) -> list[str]:
+    if r is None:
+        return []
+    lines = [
+        "## Planning against OMPL's RRTConnect",
+        "",
+        "The same public scenarios and the same validity checker (inside the box, at least 0.05 m from the default "
+        "envelope). Geometric paths only: our lattice search with string pulling, and OMPL 1.7 RRTConnect with "
+        "`simplifySolution` (3 seeds per scenario, motions checked every 1 mm, 1 s limit). Both paths are then "
+        "checked exactly, segment by segment (`verified`).",
+        "",
+        "| planner | queries | solved | verified | mean length [m] | p50 [ms] | p99 [ms] |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name in ("search", "ompl RRTConnect"):
+        x = r[name]
+        lines.append(f"| {name} | {x['n']} | {x['ok']:.1%} | {x['valid']:.1%} | {x['mean_length_m']:.3f} | "
+                     f"{x['p50_ms']:.1f} | {x['p99_ms']:.1f} |")
+    ratio = r["search"]["p50_ms"] / r["ompl RRTConnect"]["p50_ms"]
+    lines += [
+        "",
+        f"Median OMPL path length over ours on the same scenario: {r['length_ratio']:.3f}. Our search's p50 is "
+        f"{ratio:.2f}x OMPL's. OMPL calls the Python validity checker once per state (thousands per query), which "
+        "dominates its time; our search evaluates the whole lattice in one vectorised call.",
+        "",
+    ]
+    return lines
+
+
 def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_scen: int, repeats: int,
-                 cell: dict | None = None, cell_seconds: float = 0.0, peers: dict | None = None) -> str:
+                 cell: dict | None = None, cell_seconds: float = 0.0, peers: dict | None = None,
+                 ompl: dict | None = None) -> str:
     lines = [
         "# Benchmarks",
         "",
@@ -226,6 +257,7 @@ def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_sc
         f"Ratio: ours is **{distance['ratio']:.1f}x** python-fcl (goal: at least 10x); largest difference on "
         f"separated pairs {distance['max_abs_diff_m']:.2e} m.",
         "",
+        *_ompl_section(ompl),
         *_ruckig_section(peers),
         *_cell_section(cell, cell_seconds),
     ]
@@ -251,10 +283,12 @@ def main(argv: list[str] | None = None) -> int:
     model = WaypointModel.load(SHIPPED_MODEL)
     planning = bench_planning(scen, ["direct", "search", "mlp+model", "auto", "auto+model"], a.repeats, model)
     threads = bench_onnx_threads(scen)
+    ompl = compare_ompl(a.scenarios)
     peers = compare_ruckig([(np.array(x["start"]), np.array(x["goal"])) for x in scen])
     cell = measure_cell(a.cell_seconds, a.cell_probes, Path("out/bench-logs")) if a.cell_seconds > 0 else None
     distance = bench_distance(a.pairs)
-    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats, cell, a.cell_seconds, peers))
+    print(write_report(a.out, planning, distance, threads, len(scen), a.repeats, cell, a.cell_seconds, peers,
+                              ompl))
     return 0
 
 

@@ -53,7 +53,7 @@ def test_no_safe_trajectory_is_a_protective_stop_then_resume():
         c = _controller()
         goal = np.array([0.5, 0.4, 0.3])
         on_goal = {"head": (0.5, 0.62, 0.62), "left_wrist": (0.5, 0.4, 0.3), "right_wrist": (0.05, 0.62, 0.12)}
-        _steady(c, on_goal, time.time() - 0.1)
+        _steady(c, on_goal, time.time() - 0.03)
         c.start_move(goal)
         await c.replan("new move")
         assert c.mode == "stopped" and "goal" in c.last_stop_reason and c.move.state == "stopped"
