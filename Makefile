@@ -10,8 +10,8 @@ CHECK_PLAN := ../shared/checks/check_plan.py
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
-	@command -v mbpoll >/dev/null && command -v chromium >/dev/null || { apt-get update -qq && \
-		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mbpoll chromium; }
+	@command -v mbpoll >/dev/null && command -v chromium >/dev/null && command -v faketime >/dev/null || \
+		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mbpoll chromium faketime; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,train]'
@@ -27,9 +27,10 @@ test: install
 cell: install
 	$(BIN)/spader cell --scenario fig17 --out out
 
-# The fuzzers in full (the bounded form runs in `make test`).
+# The fuzzers in full (the bounded form runs in `make test`), then ten minutes of the cell under load.
 soak: install
 	SPADER_FUZZ_EXAMPLES=1000 $(BIN)/python -m pytest -q tests/service/test_openapi_fuzz.py tests/gateway/test_fuzz.py
+	$(BIN)/python -m bench.soak --doc docs/benchmarks.md
 
 check-plan: install
 	$(BIN)/python $(CHECK_PLAN) --cmd "$(BIN)/spader plan"

@@ -15,21 +15,24 @@ from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
 from service.core.envelope import build_envelope
+from service.core.kinematics import link_capsules
 from simulator.cell import free_port, processes
 
 TOOL = np.array([0.1, 0.1, 0.5])
-POSE = {"head": (0.3, 0.68, 0.62), "left_wrist": (0.25, 0.3, 0.3), "right_wrist": (0.05, 0.62, 0.12)}
-# The probe flips the reported uncertainty of the left wrist: the envelope grows by 3 sigma without
-# any motion, so the new separation is known exactly and no velocity estimate is involved.
-SIGMAS = ({"left_wrist": 0.0}, {"left_wrist": 0.02})
+BASE = {"head": (0.3, 0.68, 0.62), "right_wrist": (0.05, 0.62, 0.12)}
+# The probe moves the left wrist (the operator's part nearest the arm) by 1 cm and back: the
+# separation between the arm's link capsules and the operator then changes by a known amount.
+POSES = ({**BASE, "left_wrist": (0.25, 0.3, 0.3)}, {**BASE, "left_wrist": (0.25, 0.31, 0.3)})
 
 
-def _body(sigma: dict) -> dict:
-    return {"human": {**{k: list(v) for k, v in POSE.items()}, "sigma": sigma}}
+def _body(pose: dict) -> dict:
+    return {"human": {k: list(v) for k, v in pose.items()}}
 
 
-def _separation_mm(sigma: dict) -> float:
-    return float(build_envelope(POSE, sigma).distance(TOOL)) * 1000.0
+def _separation_mm(pose: dict, q: np.ndarray) -> float:
+    """What the service must report [mm]: link capsules at joints ``q`` [rad] to the operator's body."""
+    a, b, r = link_capsules(q)
+    return float(np.min(build_envelope(pose).segment_distance(a, b) - r)) * 1000.0
 
 
 def measure(seconds: float, probes: int, logdir: Path) -> dict:
@@ -50,13 +53,13 @@ def measure(seconds: float, probes: int, logdir: Path) -> dict:
                     pass
                 time.sleep(0.1)
         stop = threading.Event()
-        current = {"sigma": SIGMAS[0]}
+        current = {"pose": POSES[0]}
 
         def stream() -> None:  # background load: the operator's current state at 100 Hz
             with httpx.Client(base_url=url, timeout=2) as c:
                 nxt = time.time()
                 while not stop.is_set():
-                    c.put("/v1/human", json=_body(current["sigma"]))
+                    c.put("/v1/human", json=_body(current["pose"]))
                     nxt += 0.01
                     time.sleep(max(0.0, nxt - time.time()))
 
@@ -85,23 +88,26 @@ def measure(seconds: float, probes: int, logdir: Path) -> dict:
 
 
 async def _probe(url: str, gw: int, probes: int, seconds: float, current: dict) -> list[float]:
-    """Flip the reported uncertainty; time each flip from the PUT to the separation tag."""
+    """Move the wrist by 1 cm and back; time each move from the PUT to the separation tag."""
     poller = AsyncModbusTcpClient("127.0.0.1", port=gw, retries=0)
     await poller.connect()
+    fb = await poller.read_input_registers(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT, device_id=tags.DEVICE_ID)
+    joints = codec.decode_feedback(fb.registers)
+    q = np.array([joints[f"q{j}"] for j in range(1, 8)])  # the arm holds still all along
+    want_mm = [_separation_mm(p, q) for p in POSES]
     out: list[float] = []
     t_end = time.monotonic() + seconds
     async with httpx.AsyncClient(base_url=url, timeout=2) as c:
         k = 0
         while time.monotonic() < t_end:
             if len(out) < probes:
-                sigma = SIGMAS[(k + 1) % 2]
-                want = _separation_mm(sigma)
+                pose, want = POSES[(k + 1) % 2], want_mm[(k + 1) % 2]
                 t0 = time.perf_counter()
-                current["sigma"] = sigma  # the load stream sends the same from now on
-                await c.put("/v1/human", json=_body(sigma))
+                current["pose"] = pose  # the load stream sends the same from now on
+                await c.put("/v1/human", json=_body(pose))
                 while time.perf_counter() - t0 < 1.0:
                     r = await poller.read_holding_registers(22, count=2, device_id=tags.DEVICE_ID)
-                    got = codec.decode_setpoints([0] * 22 + r.registers)["min_separation"] * 1000
+                    got = codec.decode_setpoints([0] * 22 + r.registers + [0, 0])["min_separation"] * 1000
                     if abs(got - want) < 0.5:
                         out.append((time.perf_counter() - t0) * 1e3)
                         break

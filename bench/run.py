@@ -20,6 +20,8 @@ from tqdm import tqdm
 from bench.cell_latency import measure as measure_cell
 from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
+from bench.soak import BEGIN as SOAK_BEGIN
+from bench.soak import END as SOAK_END
 from models import SHIPPED_MODEL
 from service.core.envelope import build_envelope
 from service.core.geometry import capsule_capsule_distance
@@ -262,6 +264,9 @@ def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_sc
         *_cell_section(cell, cell_seconds),
     ]
     text = "\n".join(lines)
+    old = path.read_text() if path.exists() else ""
+    if SOAK_BEGIN in old and SOAK_END in old:  # the soak section is written by `make soak`: keep it
+        text = text.rstrip("\n") + "\n\n" + old[old.index(SOAK_BEGIN):old.index(SOAK_END) + len(SOAK_END)] + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     return text

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from pymodbus.client import AsyncModbusTcpClient
+import ssl
+from pathlib import Path
+
+from pymodbus.client import AsyncModbusTcpClient, AsyncModbusTlsClient
 
 TIMEOUT = 0.5  # a request not answered in this is a lost link [s]
 RECONNECT_DELAY = (0.1, 2.0)  # backoff from the first to the largest reconnect delay [s]
@@ -17,4 +20,22 @@ def tag_client(host: str, port: int, source_address: str | None = None) -> Async
     return AsyncModbusTcpClient(
         host, port=port, source_address=(source_address, 0) if source_address else None, timeout=TIMEOUT,
         retries=0, reconnect_delay=RECONNECT_DELAY[0], reconnect_delay_max=RECONNECT_DELAY[1],
+    )
+
+
+def client_tls_context(cert: Path, key: Path, server_ca: Path) -> ssl.SSLContext:
+    """TLS 1.2+ client context: our certificate for the gateway, and the CA its certificate must chain to."""
+    ctx = ssl.create_default_context(ssl.Purpose.SERVER_AUTH, cafile=str(server_ca))
+    ctx.minimum_version = ssl.TLSVersion.TLSv1_2
+    ctx.load_cert_chain(cert, key)
+    return ctx
+
+
+def tls_tag_client(host: str, port: int, sslctx: ssl.SSLContext, source_address: str | None = None
+                   ) -> AsyncModbusTlsClient:
+    """As ``tag_client``, over Modbus/TCP Security (MBAP framing inside TLS)."""
+    return AsyncModbusTlsClient(
+        host, port=port, sslctx=sslctx,
+        source_address=(source_address, 0) if source_address else None, timeout=TIMEOUT, retries=0,
+        reconnect_delay=RECONNECT_DELAY[0], reconnect_delay_max=RECONNECT_DELAY[1],
     )

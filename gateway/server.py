@@ -6,6 +6,10 @@ service's addresses, the feedback block only from the PLC emulator's; any other 
 gets exception 2 (illegal data address) and changes nothing. Reads are open. The
 feedback the PLC writes to holding registers 100.. is mirrored into input registers 0..,
 which the gateway's action is the only writer of.
+
+Optionally (``--tls-port``, 802 by convention) it also listens for Modbus/TCP Security:
+MBAP over TLS 1.2+, a client certificate signed by the cell's CA required, the same
+allowlists by peer address behind it.
 """
 
 from __future__ import annotations
@@ -14,15 +18,17 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import ssl
 import struct
 from contextvars import ContextVar
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from pydantic import field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 from pymodbus.constants import ExcCodes
 from pymodbus.pdu.device import ModbusDeviceIdentification
-from pymodbus.server import ModbusTcpServer
+from pymodbus.server import ModbusTcpServer, ModbusTlsServer
 from pymodbus.server.requesthandler import ServerRequestHandler
 from pymodbus.simulator import DataType, SimData, SimDevice
 
@@ -46,6 +52,11 @@ class GatewaySettings(BaseSettings):
     max_connections: int = 32
     service_peers: list[str] = ["127.0.0.2"]
     plc_peers: list[str] = ["127.0.0.3"]
+    # Modbus/TCP Security: a second listener with TLS and required client certificates.
+    tls_port: int | None = None
+    tls_cert: Path | None = None  # the gateway's certificate chain (PEM)
+    tls_key: Path | None = None  # its private key (PEM)
+    tls_client_ca: Path | None = None  # the CA that signs the clients' certificates (PEM)
 
     @field_validator("port")
     @classmethod
@@ -206,6 +217,28 @@ class GatewayServer(ModbusTcpServer):
         return _PeerAwareHandler(self, self.trace_packet, self.trace_pdu, self.trace_connect)
 
 
+class GatewayTlsServer(ModbusTlsServer):
+    """The same guarded, peer-aware server over TLS (pymodbus's TLS framer: MBAP inside TLS, as the spec has it)."""
+
+    def __init__(self, *args: object, max_connections: int = 32, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.max_connections = max_connections
+        self.open_connections = 0
+        self.dropped = 0
+
+    callback_new_connection = GatewayServer.callback_new_connection
+
+
+def server_tls_context(cert: Path, key: Path, client_ca: Path) -> ssl.SSLContext:
+    """TLS 1.2+ server context that requires a client certificate signed by ``client_ca``."""
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    ctx.minimum_version = ssl.TLSVersion.TLSv1_2
+    ctx.load_cert_chain(cert, key)
+    ctx.load_verify_locations(client_ca)
+    ctx.verify_mode = ssl.CERT_REQUIRED
+    return ctx
+
+
 @dataclass
 class Gateway:
     """A configured gateway: settings, tag memory and device (the server starts in ``run_gateway``)."""
@@ -214,6 +247,7 @@ class Gateway:
     memory: TagMemory
     device: SimDevice
     server: GatewayServer | None = None
+    tls_server: GatewayTlsServer | None = None
 
 
 def build_gateway(settings: GatewaySettings) -> Gateway:
@@ -228,12 +262,24 @@ async def run_gateway(gw: Gateway, ready: asyncio.Event | None = None) -> None:
                               max_connections=gw.settings.max_connections)
     await gw.server.serve_forever(background=True)
     log.info("gateway listening on %s:%d (device id %d)", gw.settings.host, gw.settings.port, tags.DEVICE_ID)
+    s = gw.settings
+    if s.tls_port is not None:
+        if s.tls_cert is None or s.tls_key is None or s.tls_client_ca is None:
+            raise ValueError("tls_port needs tls_cert, tls_key and tls_client_ca")
+        gw.tls_server = GatewayTlsServer(gw.device, identity=identity(), address=(s.host, s.tls_port),
+                                         sslctx=server_tls_context(s.tls_cert, s.tls_key, s.tls_client_ca),
+                                         max_connections=s.max_connections)
+        await gw.tls_server.serve_forever(background=True)
+        log.info("gateway listening for Modbus/TCP Security on %s:%d (client certificates required)",
+                 s.host, s.tls_port)
     if ready is not None:
         ready.set()
     try:
         await asyncio.Event().wait()
     finally:
         await gw.server.shutdown()
+        if gw.tls_server is not None:
+            await gw.tls_server.shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -241,8 +287,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="spader gateway", description=__doc__)
     p.add_argument("--host")
     p.add_argument("--port", type=int)
+    p.add_argument("--tls-port", type=int, help="also listen for Modbus/TCP Security here (802 by convention)")
     a = p.parse_args(argv)
-    overrides = {k: v for k, v in (("host", a.host), ("port", a.port)) if v is not None}
+    overrides = {k: v for k, v in (("host", a.host), ("port", a.port), ("tls_port", a.tls_port)) if v is not None}
     gw = build_gateway(GatewaySettings(**overrides))
     with contextlib.suppress(KeyboardInterrupt):
         asyncio.run(run_gateway(gw))

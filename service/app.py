@@ -201,6 +201,10 @@ async def get_cell(controller: ControllerDep) -> dict[str, Any]:
         },
         "move": None if controller.move is None else _move_status(controller.move).model_dump(),
         "events": [e.__dict__ for e in controller.events],
+        "stop_counts": dict(controller.stop_counts),
+        "ssm": None if controller.ssm is None else {**controller.ssm.as_dict(), "s_p_rest": controller.ssm_rest,
+                                                    "separation": controller.separation,
+                                                    "override": controller.override},
         "tick_lateness_ms": controller.lateness_stats(),
     }
 

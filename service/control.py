@@ -15,8 +15,9 @@ import asyncio
 import contextlib
 import itertools
 import logging
+import re
 import time
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,6 +52,7 @@ CHECK_PERIOD = 0.02  # sampling of the remaining trajectory in the clearance che
 STATS_PERIOD = 10  # ticks between two updates of the measured latencies used in T_r [-]
 CREEP_SPEED = 0.03  # an arm allowed less than this stops (monitored standstill) rather than creeps [m/s]
 TRACKING_BAND = 0.07  # the override aims this far inside S_p: the arm lags its setpoint by a scan or two [m]
+EVENTS_KEPT = 1000  # the most recent events kept for the API; stops are also counted by reason [-]
 HUMAN_STATS = 500  # human updates kept to measure the sensing latency [-]
 
 
@@ -101,7 +103,8 @@ class Controller:
         self.move: Move | None = None
         self.moves: dict[int, Move] = {}
         self.move_keys: dict[str, int] = {}  # Idempotency-Key of POST /v1/moves -> move id
-        self.events: list[Event] = []
+        self.events: deque[Event] = deque(maxlen=EVENTS_KEPT)
+        self.stop_counts: Counter[str] = Counter()  # protective stops by reason, numbers left out
         self.heartbeat = 0
         self.seq = 0
         self.last_setpoint: FloatArray | None = None
@@ -137,7 +140,9 @@ class Controller:
         self._stats_countdown = 0
         self._last_tool: tuple[float, FloatArray] | None = None
         self._human_arrivals: deque[tuple[float, float]] = deque(maxlen=HUMAN_STATS)  # (age, interval) [s]
-        self._last_arrival: float | None = None
+        self._last_arrival: float | None = None  # monotonic [s]
+        self._human_arrival = 0.0  # monotonic time the latest human sample arrived [s]
+        self._human_age0 = 0.0  # its age on arrival, its wall-clock stamp against ours [s]
         self._sensing_p99 = settings.human_max_age  # measured; the oldest accepted until measured [s]
         self.tool_speed = 0.0  # measured from the feedback [m/s]
 
@@ -160,10 +165,17 @@ class Controller:
         self.sensing_z = (SIGMA_FACTOR * max(sigma.values()) if sigma else self.settings.sensing_uncertainty)
         self.human = {"keypoints": keypoints, "sigma": sigma}
         self.human_time = stamp
-        arrival = time.time()
-        if self._last_arrival is not None:
-            self._human_arrivals.append((max(arrival - stamp, 0.0), arrival - self._last_arrival))
-        self._last_arrival = arrival
+        # From here on the sample ages on the monotonic clock: a step of the wall clock cannot hide stale data.
+        arrival, self._human_arrival = time.time(), time.monotonic()
+        self._human_age0 = max(arrival - stamp, 0.0)
+        # A gap longer than the age limit is an outage (it stopped the arm as stale), not the sensing latency.
+        if self._last_arrival is not None and self._human_arrival - self._last_arrival <= self.settings.human_max_age:
+            self._human_arrivals.append((self._human_age0, self._human_arrival - self._last_arrival))
+        self._last_arrival = self._human_arrival
+
+    def human_age(self) -> float:
+        """Age [s] of the latest human sample now: its age on arrival plus the monotonic time since."""
+        return self._human_age0 + (time.monotonic() - self._human_arrival)
 
     def check_human(self, keypoints: dict, stamp: float, now: float) -> str | None:
         """Why a human sample cannot be trusted (naming the field), or None. Wall-clock times [s].
@@ -336,6 +348,7 @@ class Controller:
         if self.mode != "stopped":
             METRICS.protective_stops.inc()
             self.events.append(Event(time.time(), "stop", self._tool().tolist(), reason, human=self.human))
+            self.stop_counts[re.sub(r"-?\d+(\.\d+)?", "#", reason)] += 1
             log.warning("protective stop: %s", reason)
         if self.mode != "stopped" or not self.operator_hold:
             self.last_stop_reason = reason  # an operator stop keeps its reason until the operator resumes
@@ -355,7 +368,7 @@ class Controller:
         from the control task's own record, the scan period from the PLC's scan counter.
         """
         s = self.settings
-        age = s.human_max_age if self.human_time is None else max(time.time() - self.human_time, 0.0)
+        age = s.human_max_age if self.human_time is None else self.human_age()
         sensing = min(max(age, self._sensing_p99), s.human_max_age)
         return sensing + s.tick_period + self._lateness_p99 + 2 * self._scan_period
 
@@ -456,7 +469,7 @@ class Controller:
         dt = 0.0 if self._last_sp_now is None else min(max(now - self._last_sp_now, 0.0), 0.1)
         self._last_sp_now = now
         if self.mode == "moving" and self.human_time is not None:
-            age = time.time() - self.human_time
+            age = self.human_age()
             if age > self.settings.human_max_age:
                 self.protective_stop(f"human data stale: the last sample is {age:.3f} s old")
         self._monitor(dt)

@@ -102,4 +102,32 @@ APPROACH = Scenario(
     transition=_WALK, walk=True,
 )
 
-SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH)}
+
+
+def random_operator(name: str, seed: int, duration: float) -> Scenario:
+    """An operator who works at random for ``duration`` [s], repeatable by ``seed``.
+
+    Every 1.5 to 4 s each hand rests on the bench or, one time in three, reaches to a random
+    point of the operator's half of the cell (y from 0.3 m), in 0.6 s (peak hand speed under
+    2 m/s). The arm shares that half and has the other to itself.
+    """
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array([0.05, 0.3, 0.1]), np.array([0.45, 0.45, 0.4])
+    rest = {"left_wrist": _REST_LEFT, "right_wrist": _REST_RIGHT}
+    pose: Pose = {"head": _HEAD, **rest}
+    keys: list[tuple[float, Pose]] = [(0.0, pose)]
+    t = 0.0
+    while t < duration:
+        t += float(rng.uniform(1.5, 4.0))
+        pose = {"head": tuple(float(v) for v in np.array(_HEAD) + rng.uniform(-0.03, 0.03, 3))}  # type: ignore[misc]
+        for hand in ("left_wrist", "right_wrist"):
+            reach = rng.random() < 1 / 3
+            pose[hand] = tuple(float(v) for v in rng.uniform(lo, hi)) if reach else rest[hand]  # type: ignore[assignment]
+        keys.append((t, pose))
+    return Scenario(name, start=(0.1, 0.1, 0.5), goal=(0.4, 0.3, 0.3), keys=tuple(keys), duration=duration)
+
+
+SOAK_SECONDS = 660.0  # ten minutes of moves after a minute of warm-up [s]
+SOAK = random_operator("soak", seed=7, duration=SOAK_SECONDS)
+
+SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH, SOAK)}

@@ -7,19 +7,20 @@ workspace box on its y- side so that the whole box is reachable.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
 import pybullet_data
 
 from service.core.envelope import Envelope
+from service.core.kinematics import ARM_BASE
 
-ARM_BASE = (0.3, -0.25, 0.0)  # iiwa base in the cell frame [m]
 TOOL_LINK = 6  # the flange link of kuka_iiwa/model.urdf
 REST_POSE = (0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0)  # initial joint angles [rad]
 SUBSTEPS = 4  # physics steps per PLC scan [-]
 MOTOR_FORCE = 400.0  # joint motor force limit [N m]
+PARKED = (0.0, 0.0, -100.0)  # where unused human bodies wait, far out of every distance query [m]
 IK_PASSES = 3  # refinement passes of the position-only inverse kinematics [-]
 
 
@@ -33,6 +34,7 @@ class CellWorld:
     lower: list[float]
     upper: list[float]
     human_bodies: list[int]
+    pool: dict[tuple[int, int], list[int]] = field(default_factory=dict)  # capsule size -> its bodies
 
     @staticmethod
     def create(scan_period: float = 0.01, gui: bool = False) -> CellWorld:
@@ -41,7 +43,7 @@ class CellWorld:
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
         pb.setTimeStep(scan_period / SUBSTEPS, physicsClientId=cid)
         pb.setGravity(0, 0, -9.81, physicsClientId=cid)
-        arm = pb.loadURDF("kuka_iiwa/model.urdf", ARM_BASE, useFixedBase=True, physicsClientId=cid)
+        arm = pb.loadURDF("kuka_iiwa/model.urdf", ARM_BASE.tolist(), useFixedBase=True, physicsClientId=cid)
         n = pb.getNumJoints(arm, physicsClientId=cid)
         lower = [pb.getJointInfo(arm, j, physicsClientId=cid)[8] for j in range(n)]
         upper = [pb.getJointInfo(arm, j, physicsClientId=cid)[9] for j in range(n)]
@@ -92,25 +94,40 @@ class CellWorld:
             pb.stepSimulation(physicsClientId=self.client)
 
     def set_human(self, envelope: Envelope) -> None:
-        """Move (or create) the human capsule bodies to ``envelope``'s capsules (collision only)."""
-        while len(self.human_bodies) < len(envelope.names):
-            self.human_bodies.append(-1)
-        for k, (a, b, r) in enumerate(zip(envelope.a, envelope.b, envelope.radius, strict=True)):
+        """Place human capsule bodies on ``envelope``'s capsules (collision only); the rest are parked away.
+
+        Pybullet never frees what it creates, so nothing is created per scan: bodies come from
+        a pool per capsule size (radius rounded up to 0.1 mm, length up to 1 mm, so a body
+        covers the capsule it stands for) and are moved with ``resetBasePositionAndOrientation``.
+        """
+        used: dict[tuple[int, int], int] = {}
+        active = []
+        for a, b, r in zip(envelope.a, envelope.b, envelope.radius, strict=True):
             length = float(np.linalg.norm(b - a))
-            if self.human_bodies[k] >= 0:
-                pb.removeBody(self.human_bodies[k], physicsClientId=self.client)
-            if length < 1e-6:
-                shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(r), physicsClientId=self.client)
-                orn = (0.0, 0.0, 0.0, 1.0)
-            else:
-                shape = pb.createCollisionShape(pb.GEOM_CAPSULE, radius=float(r), height=length,
-                                                physicsClientId=self.client)
-                orn = _z_to(b - a)
-            body = pb.createMultiBody(0, shape, -1, [float(v) for v in (a + b) / 2], orn, physicsClientId=self.client)
-            # The human is measured, not felt: no contact forces on the arm, distances still queried.
-            for j in range(-1, self.n_joints):
-                pb.setCollisionFilterPair(self.arm, body, j, -1, 0, physicsClientId=self.client)
-            self.human_bodies[k] = body
+            key = (int(np.ceil(float(r) * 1e4)), int(np.ceil(length * 1e3)) if length >= 1e-6 else 0)
+            pool = self.pool.setdefault(key, [])
+            n = used.get(key, 0)
+            if n == len(pool):
+                pool.append(self._new_body(key))
+            used[key] = n + 1
+            body = pool[n]
+            orn = (0.0, 0.0, 0.0, 1.0) if length < 1e-6 else _z_to(b - a)
+            pb.resetBasePositionAndOrientation(body, [float(v) for v in (a + b) / 2], orn, physicsClientId=self.client)
+            active.append(body)
+        for body in set(self.human_bodies) - set(active):
+            pb.resetBasePositionAndOrientation(body, PARKED, (0.0, 0.0, 0.0, 1.0), physicsClientId=self.client)
+        self.human_bodies = active
+
+    def _new_body(self, key: tuple[int, int]) -> int:
+        """A static body for a capsule of ``key`` = (radius [0.1 mm], length [mm]) (a sphere for length 0)."""
+        r, h = key[0] / 1e4, key[1] / 1e3
+        shape = (pb.createCollisionShape(pb.GEOM_CAPSULE, radius=r, height=h, physicsClientId=self.client) if h > 0
+                 else pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=self.client))
+        body = pb.createMultiBody(0, shape, -1, PARKED, physicsClientId=self.client)
+        # The human is measured, not felt: no contact forces on the arm, distances still queried.
+        for j in range(-1, self.n_joints):
+            pb.setCollisionFilterPair(self.arm, body, j, -1, 0, physicsClientId=self.client)
+        return body
 
     def human_distance(self, max_distance: float = 2.0) -> float:
         """True minimum distance [m] between any arm link and any human body (getClosestPoints)."""

@@ -76,7 +76,7 @@ def test_stale_human_data_and_sensing_faults_stop_the_arm():
         c.start_move(np.array([0.5, 0.4, 0.3]))
         await c.replan("new move")
         assert c.mode == "moving"
-        c.human_time = time.time() - 0.5  # the operator's sensors went quiet
+        await asyncio.sleep(0.25)  # the operator's sensors go quiet for longer than 0.2 s
         block, _ = c.setpoint(time.monotonic())
         assert c.mode == "stopped" and "stale" in c.last_stop_reason and block["command_mode"] == 2
         # a jump faster than a human can move is named by keypoint
