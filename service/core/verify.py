@@ -5,8 +5,10 @@ that the tool moves at most ``MAX_STEP`` (1 mm) between checks. A distance is
 1-Lipschitz, so the clearance anywhere between two samples is at least the smaller of
 the two sampled values minus half the distance the tool can travel in that interval
 (its speed there is at most the larger end speed plus peak acceleration times the
-period); that bound, not the sampled minimum, is what must reach ``clearance``. The same
-bound holds for every coordinate against the box.
+period); that bound, not the sampled minimum, is what must reach ``clearance``. Against
+the box each coordinate is bounded by its chord: with |x''| <= a_peak, x(t) between two
+samples dips at most a_peak h^2 / 8 below the smaller one (h the sampling period), which
+lets a move start or end on a face of the box.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from .trajectory import Trajectory
 
 MAX_STEP = 0.001  # largest tool motion between two checked samples [m]
 LIMIT_TOLERANCE = 1e-3  # relative slack on the speed and acceleration limits [-]
-BOX_TOLERANCE = 1e-9  # numerical slack at the faces of the workspace box [m]
+BOX_TOLERANCE = 1e-6  # numerical slack at the faces of the workspace box [m] (the controller allows 5 mm)
 END_TOLERANCE = 1e-6  # allowed error of the end positions [m] and end velocities [m/s]
 
 
@@ -64,8 +66,9 @@ def verify(
     d = envelope.distance(p)
     dmin = float(d.min())
     bound = float(np.min(np.minimum(d[1:], d[:-1]) - half)) if len(d) > 1 else dmin
-    lo = np.minimum(p[1:], p[:-1]) - half[:, None]
-    hi = np.maximum(p[1:], p[:-1]) + half[:, None]
+    dip = apk * period * period / 8  # deepest a coordinate can leave its chord between two samples [m]
+    lo = np.minimum(p[1:], p[:-1]) - dip
+    hi = np.maximum(p[1:], p[:-1]) + dip
 
     def result(ok: bool, reason: str) -> Verification:
         return Verification(ok, reason, dmin, bound, vpk, apk)

@@ -45,3 +45,12 @@ def test_limits_and_box_are_checked():
     outside = via_points([[0.1, 0.1, 0.1], [0.5, 0.1, 0.1]]).scaled(1.0)
     v = verify(outside, empty, 0.05, np.array([0.2, 0.0, 0.0]), np.array([0.6, 0.6, 0.6]), 0.25, 0.5)
     assert not v.ok and "box" in v.reason
+
+
+def test_moves_along_and_between_the_faces_of_the_box_verify():
+    lo, hi = BOX
+    for path in ([lo, hi], [[0.05, 0.05, 0.3], [0.45, 0.45, 0.3]], [[0.05, 0.3, 0.3], [0.05, 0.1, 0.5]]):
+        v = _verify(via_points(np.array(path, dtype=float)), Envelope.empty())
+        assert v.ok, (path, v.reason)
+    outside = via_points(np.array([[0.05, 0.3, 0.3], [0.0499, 0.1, 0.3]]))
+    assert not _verify(outside, Envelope.empty()).ok
