@@ -203,30 +203,30 @@ class _PeerAwareHandler(ServerRequestHandler):
             _PEER.reset(token)
 
 
-class GatewayServer(ModbusTcpServer):
-    """pymodbus TCP server whose connections carry their peer address and are guarded."""
+class _Guarded:
+    """What both listeners add to pymodbus: a connection limit and guarded, peer-aware handlers."""
+
+    trace_packet: object
+    trace_pdu: object
+    trace_connect: object
 
     def __init__(self, *args: object, max_connections: int = 32, **kwargs: object) -> None:
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
         self.max_connections = max_connections
         self.open_connections = 0
         self.dropped = 0
 
     def callback_new_connection(self) -> ServerRequestHandler:
         """One guarded, peer-aware handler per connection."""
-        return _PeerAwareHandler(self, self.trace_packet, self.trace_pdu, self.trace_connect)
+        return _PeerAwareHandler(self, self.trace_packet, self.trace_pdu, self.trace_connect)  # type: ignore[arg-type]
 
 
-class GatewayTlsServer(ModbusTlsServer):
-    """The same guarded, peer-aware server over TLS (pymodbus's TLS framer: MBAP inside TLS, as the spec has it)."""
+class GatewayServer(_Guarded, ModbusTcpServer):
+    """pymodbus TCP server whose connections carry their peer address and are guarded."""
 
-    def __init__(self, *args: object, max_connections: int = 32, **kwargs: object) -> None:
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
-        self.max_connections = max_connections
-        self.open_connections = 0
-        self.dropped = 0
 
-    callback_new_connection = GatewayServer.callback_new_connection
+class GatewayTlsServer(_Guarded, ModbusTlsServer):
+    """The same over TLS (pymodbus's TLS framer: MBAP inside TLS, as Modbus/TCP Security has it)."""
 
 
 def server_tls_context(cert: Path, key: Path, client_ca: Path) -> ssl.SSLContext:
