@@ -27,6 +27,7 @@ from gateway.tags import Status
 
 from .control import Controller
 from .core.grid import DEFAULT_GRID
+from .limits import BodySizeLimit
 from .metrics import METRICS
 from .mlp import load_or_warn
 from .planning import plan_request
@@ -299,6 +300,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     app.add_exception_handler(RequestValidationError, _invalid)  # type: ignore[arg-type]
+    app.add_middleware(BodySizeLimit, max_bytes=(settings or get_settings()).max_body_bytes)
     for router in (planning, cell, ops):
         app.include_router(router)
     return app
@@ -321,5 +323,6 @@ def main(argv: list[str] | None = None) -> int:
     if a.no_model:
         over["model"] = None
     settings = Settings(**over)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning",
+                limit_concurrency=settings.max_http_connections)
     return 0

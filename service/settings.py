@@ -49,6 +49,8 @@ class Settings(BaseSettings):
     sensing_uncertainty: float = Field(default=0.02, ge=0.0, le=0.5)
     ssm_resume_margin: float = Field(default=0.05, ge=0.0, le=0.5)  # a stopped arm resumes above S_p(0) + this [m]
     model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
+    max_body_bytes: int = Field(default=65536, ge=1024, le=16 * 2**20)  # larger request bodies get 413 [bytes]
+    max_http_connections: int = Field(default=64, ge=4, le=4096)  # beyond this uvicorn answers 503 [-]
     token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open
 
     @field_validator("port", "gateway_port")

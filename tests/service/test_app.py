@@ -117,3 +117,19 @@ def test_write_endpoints_need_the_bearer_token_and_it_is_never_logged():
         from ..helpers import output_of
 
         assert token not in output_of(proc)
+
+
+def test_oversized_bodies_get_413_and_nothing_else_changes(server):
+    big = {"start": [0.1, 0.1, 0.5], "goal": [0.5, 0.4, 0.3], "human": HUMAN, "pad": "x" * 100_000}
+    with _client(server) as c:
+        r = c.post("/v1/plan", json=big)  # declared by Content-Length
+        assert r.status_code == 413 and r.json()["detail"][0]["loc"] == ["body"]
+
+        def chunks():  # undeclared: streamed in chunks until the limit is passed
+            for _ in range(100):
+                yield b" " * 1024
+
+        r = c.post("/v1/plan", content=chunks(), headers={"content-type": "application/json"})
+        assert r.status_code == 413
+        ok = c.post("/v1/plan", json={"start": [0.1, 0.1, 0.5], "goal": [0.5, 0.4, 0.3], "human": HUMAN})
+        assert ok.status_code == 200 and ok.json()["ok"]

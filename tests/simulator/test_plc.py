@@ -69,7 +69,7 @@ def test_rejected_setpoints_hold_the_arm():
         asyncio.run(scenario())
 
 
-def test_watchdog_stops_the_arm_when_the_service_dies():
+def test_watchdog_stops_the_arm_when_the_service_dies_and_a_restarted_service_holds_it():
     gw, http = free_port(), free_port()
     with spader_process("gateway", "--port", str(gw), port=gw), \
             spader_process("plc", "--gateway-port", str(gw), "--start", "0.1,0.1,0.5"), \
@@ -106,6 +106,25 @@ def test_watchdog_stops_the_arm_when_the_service_dies():
         assert max(np.linalg.norm(p - at_rest[0]) for p in at_rest) < 2e-3  # at rest from the trip on
         assert int(rows[-1][1]["fault_code"]) == Fault.WATCHDOG
         assert int(rows[-1][1]["status"]) & Status.PROTECTIVE_STOP
+        held = at_rest[-1]
+
+        # Restarted, the service finds the arm stopped and holds it there until a new command.
+        with spader_process("serve", "--port", str(http), "--gateway-port", str(gw), "--no-model", port=http), \
+                httpx.Client(base_url=f"http://127.0.0.1:{http}", timeout=5) as c:
+            deadline = time.time() + 20
+            while not c.get("/v1/cell").json()["connected"] and time.time() < deadline:
+                time.sleep(0.05)
+            seen = []
+            for _ in range(15):
+                cell = c.get("/v1/cell").json()
+                seen.append(np.array(cell["robot"]["tool"]))
+                assert cell["mode"] == "idle" and cell["move"] is None
+                time.sleep(0.1)
+            assert max(np.linalg.norm(p - held) for p in seen) < 2e-3  # still where the watchdog stopped it
+            move = c.post("/v1/moves", json={"goal": [0.3, 0.3, 0.3]}).json()
+            while c.get(f"/v1/moves/{move['id']}").json()["state"] not in ("done", "failed") and time.time() < deadline:
+                time.sleep(0.1)
+            assert c.get(f"/v1/moves/{move['id']}").json()["state"] == "done"  # and a new command moves it
 
 
 def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnect(tmp_path):
