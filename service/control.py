@@ -30,7 +30,7 @@ from gateway.tags import CommandMode, Status
 
 from .core.envelope import SIGMA_FACTOR, Envelope, build_envelope, predicted_envelope
 from .core.fusion import NodeFilter
-from .core.geometry import FloatArray
+from .core.geometry import FloatArray, closest_points_segments
 from .core.kinematics import N_JOINTS, link_capsules
 from .core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 from .core.ssm import ProtectiveSeparation, allowed_speed, protective_separation
@@ -51,7 +51,7 @@ LATENESS_SAMPLES = 20000  # tick lateness samples kept for the statistics [-]
 CHECK_PERIOD = 0.02  # sampling of the remaining trajectory in the clearance check [s]
 STATS_PERIOD = 10  # ticks between two updates of the measured latencies used in T_r [-]
 CREEP_SPEED = 0.03  # an arm allowed less than this stops (monitored standstill) rather than creeps [m/s]
-TRACKING_BAND = 0.07  # the override aims this far inside S_p: the arm lags its setpoint by a scan or two [m]
+TRACKING_BAND = 0.07  # the override aims this far inside S_p: the arm lags its setpoint by two or three scans [m]
 EVENTS_KEPT = 1000  # the most recent events kept for the API; stops are also counted by reason [-]
 HUMAN_STATS = 500  # human updates kept to measure the sensing latency [-]
 
@@ -145,6 +145,7 @@ class Controller:
         self._human_age0 = 0.0  # its age on arrival, its wall-clock stamp against ours [s]
         self._sensing_p99 = settings.human_max_age  # measured; the oldest accepted until measured [s]
         self.tool_speed = 0.0  # measured from the feedback [m/s]
+        self.approach_direction: FloatArray | None = None  # arm's closest point -> human's, unit [-]
 
     # ------------------------------------------------------------------ inputs
     def set_human(self, keypoints: dict, sigma: dict | None, stamp: float) -> None:
@@ -282,7 +283,7 @@ class Controller:
         """
         if self._replanning or self.move is None:
             return None
-        if self.mode != "moving" and not self.ssm_clear():
+        if self.mode != "moving" and not self.ssm_clear(np.zeros(3)):
             # Standing still is all that is safe: do not start (or resume) until the separation is back.
             reason = (f"separation {self.separation:.3f} m too close to move off (S_p(0) {self.ssm_rest:.3f} m, "
                       "ISO/TS 15066)")
@@ -307,7 +308,13 @@ class Controller:
             move = self.move
             if self.operator_hold:  # the operator stopped the cell while this plan was being made
                 return result
-            if self.mode == "stopped" and not self.ssm_clear():  # stopped for the separation meanwhile
+            if self.mode != "moving" and result.ok and result.trajectory is not None \
+                    and not self.ssm_clear(self._initial_direction(result.trajectory)):
+                # Moving off that way is not allowed yet; standing still is (checked above).
+                if self.mode != "stopped":
+                    self.protective_stop(f"separation {self.separation:.3f} m too close to move off that way "
+                                         f"(S_p(0) {self.ssm_rest:.3f} m, ISO/TS 15066)")
+                move.state = "stopped"
                 return result
             if only_if_sooner:
                 old_end = self.traj_t0 + self.traj.duration if self.traj is not None else float("inf")
@@ -342,6 +349,13 @@ class Controller:
             return result
         finally:
             self._replanning = False
+
+    @staticmethod
+    def _initial_direction(traj: Trajectory) -> FloatArray:
+        """Where a trajectory from rest heads first: its displacement over the first 0.2 s [m]."""
+        p0, _, _ = traj.at_time(0.0)
+        p1, _, _ = traj.at_time(min(0.2, traj.duration))
+        return np.asarray(p1 - p0)
 
     def protective_stop(self, reason: str) -> None:
         """Hold the arm where it is now and remember why."""
@@ -387,34 +401,61 @@ class Controller:
                 self._scan_period = (t1 - t0) / counted
 
     def link_separation(self) -> float:
-        """Minimum distance [m] between the arm's link capsules (from the feedback joints) and the human body."""
+        """Minimum distance [m] between the arm's link capsules (from the feedback joints) and the human body.
+
+        Also keeps ``approach_direction``, the unit vector from the arm's closest point to the human's.
+        """
         fb = self.feedback
+        self.approach_direction = None
         if self.envelope_body.is_empty:
             return float("inf")
         if fb is None or any(f"q{j}" not in fb for j in range(1, N_JOINTS + 1)):
             return float(self.envelope_body.distance(self._tool()))  # no joints known: the tool point only
         q = np.array([fb[f"q{j}"] for j in range(1, N_JOINTS + 1)])
         a, b, r = link_capsules(q)
-        return float(np.min(self.envelope_body.segment_distance(a, b) - r))
+        env = self.envelope_body
+        s_, t_, d = closest_points_segments(a[:, None, :], b[:, None, :], env.a[None, :, :], env.b[None, :, :])
+        gap = d - r[:, None] - env.radius[None, :]
+        k, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+        robot_pt = a[k] + s_[k, j] * (b[k] - a[k])
+        human_pt = env.a[j] + t_[k, j] * (env.b[j] - env.a[j])
+        towards = human_pt - robot_pt
+        n = float(np.linalg.norm(towards))
+        self.approach_direction = towards / n if n > 1e-9 else None
+        return float(gap[k, j])
 
-    def ssm_clear(self) -> bool:
-        """True when the arm may move off: with the resume margin to spare, the separation allows the creep speed.
+    def towards_human(self, velocity: FloatArray | None) -> float:
+        """Share [0, 1] of ``velocity`` that points at the human (1 when the direction is unknown)."""
+        u = self.approach_direction
+        if u is None or velocity is None:
+            return 1.0
+        speed = float(np.linalg.norm(velocity))
+        return 0.0 if speed < 1e-9 else min(max(float(velocity @ u) / speed, 0.0), 1.0)
 
-        The same test as the one that stops it (``_monitor``), ``ssm_resume_margin`` further
-        out, so a resumed arm does not stop again at once.
+    def ssm_clear(self, direction: FloatArray | None = None) -> bool:
+        """True when the arm may move off along ``direction`` (None: straight at the human).
+
+        Standing still must be safe with ``ssm_resume_margin`` to spare, and the test that
+        stops a moving arm (``_monitor``: the separation allows more than the creep speed)
+        must pass with that margin too, scaled by the share of ``direction`` that points at
+        the human: an arm that moves off away from the human gains separation as it goes,
+        one that moves towards it must not stop again at once.
         """
         self.separation = self.link_separation()
-        t_r = self.reaction_time()
-        self.ssm_rest = protective_separation(0.0, self.separation, t_r, self.sensing_z, self.ssm_params).total
-        margin = TRACKING_BAND + self.settings.ssm_resume_margin
-        return allowed_speed(self.separation - margin, t_r, self.sensing_z, self.ssm_params) >= CREEP_SPEED
+        t_r, p = self.reaction_time(), self.ssm_params
+        self.ssm_rest = protective_separation(0.0, self.separation, t_r, self.sensing_z, p).total
+        margin = self.settings.ssm_resume_margin
+        standing = self.separation >= self.ssm_rest + margin
+        ahead = self.separation - TRACKING_BAND - margin * self.towards_human(direction)
+        return standing and allowed_speed(ahead, t_r, self.sensing_z, p) >= CREEP_SPEED
 
     def _monitor(self, dt: float) -> None:
         """S_p at the current speed, and the speed override that keeps the separation above it.
 
         The override slows the trajectory's clock: it falls at most as fast as the monitored
         stop's deceleration and rises at most at the planning acceleration. When even a
-        standing arm is too close (separation under S_p(0)) the arm is stopped.
+        standing arm is too close (separation under S_p(0)) the arm is stopped. The speed
+        counts whatever its direction (the conservative reading of ISO/TS 15066).
         """
         p = self.ssm_params
         self.separation = self.link_separation()
@@ -588,7 +629,8 @@ class Controller:
                     stalled = client.connected and self.plc_seen
                     self.protective_stop("PLC not scanning" if stalled else "controller link lost")
                 if link_ok and self.mode == "stopped" and self.move is not None and self.move.state == "stopped" \
-                        and not self.operator_hold and now - self._last_resume > RESUME_PERIOD and self.ssm_clear():
+                        and not self.operator_hold and now - self._last_resume > RESUME_PERIOD \
+                        and self.ssm_clear(np.zeros(3)):
                     self._last_resume = now  # try to resume by itself, without waiting for a human update
                     asyncio.get_running_loop().create_task(self.replan("resume"), name="resume")
                 METRICS.ticks.inc()

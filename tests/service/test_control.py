@@ -86,3 +86,26 @@ def test_stale_human_data_and_sensing_faults_stop_the_arm():
         assert c.check_human(AWAY, time.time() + 1.0, time.time()).startswith("timestamp")
 
     asyncio.run(scenario())
+
+
+def test_a_stopped_arm_may_move_off_away_from_the_operator_before_it_may_move_towards_them():
+    from service.core.kinematics import tool_position
+    from simulator.world import CellWorld
+
+    world = CellWorld.create()
+    world.reset_tool(np.array([0.24, 0.34, 0.19]))
+    q = world.joints()
+    world.close()
+    c = _controller()
+    c.feedback = {**dict(zip(("tool_x", "tool_y", "tool_z"), tool_position(q), strict=True)), "status": 0.0,
+                  "scan_counter": 1.0, **{f"q{j + 1}": float(q[j]) for j in range(7)}}
+    verdicts = []
+    for y in np.arange(0.45, 1.2, 0.01):  # the operator's hand further and further away along y
+        pose = {"head": (0.25, y + 0.3, 0.62), "left_wrist": (0.24, y, 0.19), "right_wrist": (0.1, y + 0.1, 0.12)}
+        _steady(c, pose, time.time())
+        away = -c.approach_direction if c.approach_direction is not None else None
+        verdicts.append((c.ssm_clear(away), c.ssm_clear(c.approach_direction)))
+    first_away = next(k for k, (a, _) in enumerate(verdicts) if a)
+    first_towards = next(k for k, (_, t) in enumerate(verdicts) if t)
+    assert first_away < first_towards  # moving off away from the hand is allowed closer to it
+    assert all(a for a, t in verdicts if t)  # whatever may move towards may move away
