@@ -425,7 +425,7 @@ class Controller:
         return float(gap[k, j])
 
     def towards_human(self, velocity: FloatArray | None) -> float:
-        """Share [0, 1] of ``velocity`` that points at the human (1 when the direction is unknown)."""
+        """Share [0, 1] of ``velocity`` that points at the human (1 when the direction is unknown, 0 at rest)."""
         u = self.approach_direction
         if u is None or velocity is None:
             return 1.0
@@ -439,14 +439,18 @@ class Controller:
         stops a moving arm (``_monitor``: the separation allows more than the creep speed)
         must pass with that margin too, scaled by the share of ``direction`` that points at
         the human: an arm that moves off away from the human gains separation as it goes,
-        one that moves towards it must not stop again at once.
+        one that moves towards it must not stop again at once. Moving off straight away from
+        the human is judged as ``_monitor`` judges a retreat.
         """
         self.separation = self.link_separation()
         t_r, p = self.reaction_time(), self.ssm_params
         self.ssm_rest = protective_separation(0.0, self.separation, t_r, self.sensing_z, p).total
         margin = self.settings.ssm_resume_margin
         standing = self.separation >= self.ssm_rest + margin
-        ahead = self.separation - TRACKING_BAND - margin * self.towards_human(direction)
+        c = self.towards_human(direction)
+        if c == 0.0:
+            return standing and allowed_speed(self.separation, t_r, self.sensing_z, p, towards=0.0) >= CREEP_SPEED
+        ahead = self.separation - TRACKING_BAND - margin * c
         return standing and allowed_speed(ahead, t_r, self.sensing_z, p) >= CREEP_SPEED
 
     def _monitor(self, dt: float) -> None:
@@ -460,9 +464,15 @@ class Controller:
         p = self.ssm_params
         self.separation = self.link_separation()
         t_r, z_d = self.reaction_time(), self.sensing_z
-        v_cmd = float(np.linalg.norm(self.commanded[1])) if self.commanded is not None else 0.0
+        v_cmd_vec = self.commanded[1] if self.commanded is not None else np.zeros(3)
+        v_cmd = float(np.linalg.norm(v_cmd_vec))
         v_r = max(v_cmd, self.tool_speed)
-        self.ssm = protective_separation(v_r, self.separation, t_r, z_d, p)
+        v_plan = (self.traj.at_time(self.time_on_trajectory(time.monotonic()))[1] if self.traj is not None
+                  else np.zeros(3))
+        # Retreating (commanded and planned motion both away from the human's closest part): the arm's
+        # own approach terms S_r, S_s and the tracking band are nil; the stopping time still counts.
+        away = self.towards_human(v_cmd_vec) == 0.0 and self.towards_human(v_plan) == 0.0
+        self.ssm = protective_separation(v_r, self.separation, t_r, z_d, p, towards=0.0 if away else 1.0)
         self.ssm_rest = protective_separation(0.0, self.separation, t_r, z_d, p).total
         if self.mode != "moving" or self.traj is None:
             return
@@ -470,7 +480,8 @@ class Controller:
             self.protective_stop(f"separation {self.separation:.3f} m under S_p(0) {self.ssm_rest:.3f} m "
                                  "(ISO/TS 15066)")
             return
-        v_allowed = allowed_speed(self.separation - TRACKING_BAND, t_r, z_d, p)
+        band = 0.0 if away else TRACKING_BAND
+        v_allowed = allowed_speed(self.separation - band, t_r, z_d, p, towards=0.0 if away else 1.0)
         if self.stop_request is not None:
             v_allowed = 0.0
             if v_cmd < CREEP_SPEED:
@@ -482,8 +493,7 @@ class Controller:
                 self.protective_stop(f"separation {self.separation:.3f} m allows under {CREEP_SPEED:.2f} m/s "
                                      f"(S_p(0) {self.ssm_rest:.3f} m, ISO/TS 15066): monitored standstill")
                 return
-        _, v_traj_vec, _ = self.traj.at_time(self.time_on_trajectory(time.monotonic()))
-        v_traj = max(float(np.linalg.norm(v_traj_vec)), 0.01)
+        v_traj = max(float(np.linalg.norm(v_plan)), 0.01)
         target = min(1.0, v_allowed / v_traj)
         down = p.stop_deceleration / v_traj * dt
         up = DEFAULT_MAX_ACCELERATION / v_traj * dt

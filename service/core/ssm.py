@@ -4,10 +4,13 @@
 
 * S_h = v_h (T_r + T_s): the human's motion while the robot reacts and stops. v_h is the
   ISO 13855 approach speed: 2.0 m/s when the separation is under 0.5 m, 1.6 m/s beyond;
-* S_r = v_r T_r: the robot's motion during the reaction time T_r (sensing, control loop
-  and controller scan, measured by the caller);
-* S_s = v_r^2 / (2 a_s), T_s = v_r / a_s: stopping at the constant deceleration a_s that
-  the service's speed override applies (the stop law this module assumes);
+* S_r = c v_r T_r: the robot's motion towards the human during the reaction time T_r
+  (sensing, control loop and controller scan, measured by the caller). ISO/TS 15066 takes
+  the robot's speed in the direction of the operator: c in [0, 1] is the share of the speed
+  v_r that points at the human (1 unless the arm is known to move away);
+* S_s = c v_r^2 / (2 a_s), T_s = v_r / a_s: stopping along the path at the constant
+  deceleration a_s that the service's speed override applies (the stop law assumed here);
+  the stopping time, which the human's approach lasts, takes the whole speed;
 * C: intrusion distance, the part of the body beyond what the envelope models;
 * Z_d: the human position uncertainty (3 sigma of the sensing); Z_r: the robot's.
 
@@ -51,6 +54,7 @@ class ProtectiveSeparation:
     stopping_time: float  # T_s [s]
     human_speed: float  # v_h [m/s]
     robot_speed: float  # v_r [m/s]
+    towards: float = 1.0  # share of v_r directed at the human [-]
 
     @property
     def total(self) -> float:
@@ -60,7 +64,7 @@ class ProtectiveSeparation:
     def as_dict(self) -> dict[str, float]:
         """The terms, S_p and the inputs, rounded for a report [m, s, m/s]."""
         keys = ("s_h", "s_r", "s_s", "c", "z_d", "z_r", "reaction_time", "stopping_time", "human_speed",
-                "robot_speed")
+                "robot_speed", "towards")
         out = {k: round(float(getattr(self, k)), 4) for k in keys}
         out["s_p"] = round(self.total, 4)
         return out
@@ -72,23 +76,25 @@ def approach_speed(separation: float, p: SsmParameters) -> float:
 
 
 def protective_separation(robot_speed: float, separation: float, reaction_time: float, sensing_uncertainty: float,
-                          p: SsmParameters) -> ProtectiveSeparation:
-    """S_p for a robot moving at ``robot_speed`` [m/s] with ``reaction_time`` [s] and Z_d [m]."""
+                          p: SsmParameters, towards: float = 1.0) -> ProtectiveSeparation:
+    """S_p for a robot moving at ``robot_speed`` [m/s], ``towards`` of it at the human, with T_r [s] and Z_d [m]."""
     v_r = max(float(robot_speed), 0.0)
+    c = min(max(float(towards), 0.0), 1.0)
     v_h = approach_speed(separation, p)
     t_s = v_r / p.stop_deceleration
     return ProtectiveSeparation(
-        s_h=v_h * (reaction_time + t_s), s_r=v_r * reaction_time, s_s=v_r * v_r / (2 * p.stop_deceleration),
+        s_h=v_h * (reaction_time + t_s), s_r=c * v_r * reaction_time, s_s=c * v_r * v_r / (2 * p.stop_deceleration),
         c=p.intrusion, z_d=sensing_uncertainty, z_r=p.robot_uncertainty,
-        reaction_time=reaction_time, stopping_time=t_s, human_speed=v_h, robot_speed=v_r,
+        reaction_time=reaction_time, stopping_time=t_s, human_speed=v_h, robot_speed=v_r, towards=c,
     )
 
 
-def allowed_speed(separation: float, reaction_time: float, sensing_uncertainty: float, p: SsmParameters) -> float:
+def allowed_speed(separation: float, reaction_time: float, sensing_uncertainty: float, p: SsmParameters,
+                  towards: float = 1.0) -> float:
     """The largest robot speed [m/s] with S_p <= ``separation`` [m]; 0 when even standing still is too close.
 
-    S_p(v) = v^2 / (2 a) + (v_h / a + T_r) v + v_h T_r + C + Z_d + Z_r is increasing in v:
-    the positive root of S_p(v) = separation.
+    S_p(v) = c v^2 / (2 a) + (v_h / a + c T_r) v + v_h T_r + C + Z_d + Z_r is increasing in v:
+    the positive root of S_p(v) = separation (c = ``towards``).
     """
     if not math.isfinite(separation):
         return math.inf
@@ -97,5 +103,8 @@ def allowed_speed(separation: float, reaction_time: float, sensing_uncertainty: 
     slack = separation - (v_h * reaction_time + p.intrusion + sensing_uncertainty + p.robot_uncertainty)
     if slack <= 0.0:
         return 0.0
-    qa, qb = 1.0 / (2 * a), v_h / a + reaction_time
+    c = min(max(float(towards), 0.0), 1.0)
+    qa, qb = c / (2 * a), v_h / a + c * reaction_time
+    if qa < 1e-12:
+        return slack / qb
     return (-qb + math.sqrt(qb * qb + 4 * qa * slack)) / (2 * qa)

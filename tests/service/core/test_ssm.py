@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from service.core.ssm import SsmParameters, allowed_speed, protective_separation
+from service.core.ssm import SsmParameters, allowed_speed, approach_speed, protective_separation
 
 P = SsmParameters()
 
@@ -38,3 +38,13 @@ def test_allowed_speed_inverts_sp(separation: float, t_r: float, z_d: float) -> 
         assert protective_separation(v * 1.01, separation, t_r, z_d, P).total > separation
     else:
         assert protective_separation(0.0, separation, t_r, z_d, P).total >= separation
+
+
+@given(st.floats(0.0, 2.0), st.floats(0.0, 0.3), st.floats(0.0, 1.0))
+def test_speed_away_from_the_human_costs_only_the_stopping_time(separation, t_r, towards):
+    v = allowed_speed(separation, t_r, 0.02, P, towards)
+    assert v >= allowed_speed(separation, t_r, 0.02, P, 1.0) - 1e-12  # never less than straight at the human
+    if 0 < v < math.inf:
+        assert np.isclose(protective_separation(v, separation, t_r, 0.02, P, towards).total, separation, atol=1e-9)
+    sp = protective_separation(0.25, separation, t_r, 0.02, P, 0.0)
+    assert sp.s_r == sp.s_s == 0.0 and sp.s_h == approach_speed(separation, P) * (t_r + 0.25 / 2.0)
