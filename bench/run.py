@@ -134,9 +134,9 @@ def _cell_section(cell: dict | None, seconds: float) -> list[str]:
         "",
         f"`spader gateway`, `spader plc` (pybullet) and `spader serve` for {seconds:.0f} s, the operator streaming "
         "updates at 100 Hz over HTTP and the live view's event stream open. Update to tag: from sending "
-        "`PUT /v1/human` (flipping the reported "
-        "uncertainty of a wrist, so the new separation is known exactly) until an independent pymodbus poller, "
-        "reading holding registers 22-23 back to back, sees the new `min_separation`. Tick lateness: the "
+        "`PUT /v1/human` (moving a wrist by 1 cm and back; the new separation between the standing arm's link "
+        "capsules and the operator is computed from the arm's joints beforehand) until an independent pymodbus "
+        "poller, reading holding registers 22-23 back to back, sees the new `min_separation`. Tick lateness: the "
         "service's 100 Hz control task, every tick of the run.",
         "",
         "| measure | samples | p50 [ms] | p99 [ms] | max [ms] |",
