@@ -244,7 +244,8 @@ def _frame(controller: Controller) -> dict[str, Any]:
         "status": {s.name.lower(): bool(status & s) for s in Status},  # type: ignore[union-attr]
         "tool": [fb["tool_x"], fb["tool_y"], fb["tool_z"]] if fb else None,
         "separation": controller.separation if np.isfinite(controller.separation) else None,
-        "stop_distance": controller.settings.stop_distance,
+        "s_p": controller.ssm.total if controller.ssm is not None else None,
+        "override": controller.override if controller.mode == "moving" else 0.0,
         "human": [{"name": n, "a": a.tolist(), "b": b.tolist(), "r": float(r)}
                   for n, a, b, r in zip(env.names, env.a, env.b, env.radius, strict=True)],
         "blocked": None if env.is_empty else DEFAULT_GRID.obstacle_mask(env, controller.settings.clearance).tolist(),

@@ -46,6 +46,7 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
             seen_sep.add(page.text_content("#separation"))
             time.sleep(0.1)
         assert len(seen_hb) >= 5 and len(seen_sep) >= 3  # live, while the robot moves
+        assert page.text_content("#sp").endswith(" m")  # the protective separation S_p is shown
         assert int(page.text_content("#rate")) >= 20  # frames per second the page drew
         page.click("#stop")
         page.wait_for_function("document.getElementById('mode').textContent === 'stopped'", timeout=5000)
