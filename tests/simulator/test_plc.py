@@ -234,3 +234,21 @@ def test_slow_and_dead_http_clients_do_not_disturb_the_control_loop():
         finally:
             for s in stuck:
                 s.close()
+
+
+def test_a_setpoint_block_is_applied_once_per_command_sequence():
+    from simulator.plc import PlcSettings, build_plc, scan_logic
+
+    plc = build_plc(PlcSettings(start=(0.1, 0.1, 0.5)))
+    try:
+        now = time.monotonic()
+        for k in range(3):  # heartbeat and a first command clear the power-up trip
+            scan_logic(plc, _sp(heartbeat=k, command_seq=7, command_mode=1), now + 0.01 * k)
+        assert plc.applied_seq == 7 and np.allclose(plc.target, [0.1, 0.1, 0.5])
+        # the same sequence again (a retried write) with other values: nothing new is applied
+        scan_logic(plc, _sp(heartbeat=3, command_seq=7, command_mode=1, setpoint_x=0.2), now + 0.03)
+        assert np.allclose(plc.target, [0.1, 0.1, 0.5])
+        scan_logic(plc, _sp(heartbeat=4, command_seq=8, command_mode=1, setpoint_x=0.2), now + 0.04)
+        assert plc.applied_seq == 8 and np.allclose(plc.target, [0.2, 0.1, 0.5])
+    finally:
+        plc.world.close()
