@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from service.core.grid import DEFAULT_GRID
-from simulator.cell import STARTUP, free_port, processes
+from simulator.cell import STARTUP, free_port, processes, wait_ready
 from simulator.scenarios import SOAK, SOAK_SECONDS
 
 WARM_UP = 60.0  # memory is compared from here on [s]
@@ -39,17 +39,6 @@ def _rss_mib(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     return float("nan")
-
-
-def _wait_ready(client: httpx.Client, timeout: float = 60.0) -> None:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        with contextlib.suppress(httpx.HTTPError, KeyError, TypeError):
-            cell = client.get("/v1/cell").json()
-            if cell["connected"] and cell["robot"]["tool"] is not None:
-                return
-        time.sleep(0.2)
-    raise TimeoutError("the cell did not come up")
 
 
 def run(seconds: float, out: Path) -> dict:
@@ -72,7 +61,7 @@ def run(seconds: float, out: Path) -> dict:
     polls = {"cell": 0, "frames": 0}
     mbpoll = shutil.which("mbpoll")
     with processes(cmds, out / "logs") as procs, httpx.Client(base_url=url, timeout=5.0) as client:
-        _wait_ready(client)
+        wait_ready(client, procs)
         masters = [subprocess.Popen([mbpoll, "-m", "tcp", "-p", str(gw), "-a", "1", "-0", "-t", table, "-r", "0",
                                      "-c", str(count), "-l", "100", "127.0.0.1"],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

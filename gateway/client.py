@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import ssl
 from pathlib import Path
+from typing import Any
 
 from pymodbus.client import AsyncModbusTcpClient, AsyncModbusTlsClient
 
 TIMEOUT = 0.5  # a request not answered in this is a lost link [s]
 RECONNECT_DELAY = (0.1, 2.0)  # backoff from the first to the largest reconnect delay [s]
+
+
+def _policy(source_address: str | None) -> dict[str, Any]:
+    """The keyword arguments every client of the cell shares (see ``tag_client``)."""
+    return {"source_address": (source_address, 0) if source_address else None, "timeout": TIMEOUT, "retries": 0,
+            "reconnect_delay": RECONNECT_DELAY[0], "reconnect_delay_max": RECONNECT_DELAY[1]}
 
 
 def tag_client(host: str, port: int, source_address: str | None = None) -> AsyncModbusTcpClient:
@@ -17,10 +24,7 @@ def tag_client(host: str, port: int, source_address: str | None = None) -> Async
     No retries: a control loop must see a lost request at once rather than block; and one
     request at a time on the connection (pymodbus 3.16 drops pipelined requests).
     """
-    return AsyncModbusTcpClient(
-        host, port=port, source_address=(source_address, 0) if source_address else None, timeout=TIMEOUT,
-        retries=0, reconnect_delay=RECONNECT_DELAY[0], reconnect_delay_max=RECONNECT_DELAY[1],
-    )
+    return AsyncModbusTcpClient(host, port=port, **_policy(source_address))
 
 
 def client_tls_context(cert: Path, key: Path, server_ca: Path) -> ssl.SSLContext:
@@ -34,8 +38,4 @@ def client_tls_context(cert: Path, key: Path, server_ca: Path) -> ssl.SSLContext
 def tls_tag_client(host: str, port: int, sslctx: ssl.SSLContext, source_address: str | None = None
                    ) -> AsyncModbusTlsClient:
     """As ``tag_client``, over Modbus/TCP Security (MBAP framing inside TLS)."""
-    return AsyncModbusTlsClient(
-        host, port=port, sslctx=sslctx,
-        source_address=(source_address, 0) if source_address else None, timeout=TIMEOUT, retries=0,
-        reconnect_delay=RECONNECT_DELAY[0], reconnect_delay_max=RECONNECT_DELAY[1],
-    )
+    return AsyncModbusTlsClient(host, port=port, sslctx=sslctx, **_policy(source_address))

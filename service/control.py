@@ -283,12 +283,13 @@ class Controller:
         """
         if self._replanning or self.move is None:
             return None
+        # Before planning, the most lenient first motion (a retreat); the plan's own direction is checked after.
         if self.mode != "moving" and not self.ssm_clear(np.zeros(3)):
             # Standing still is all that is safe: do not start (or resume) until the separation is back.
-            reason = (f"separation {self.separation:.3f} m too close to move off (S_p(0) {self.ssm_rest:.3f} m, "
-                      "ISO/TS 15066)")
+            why = (f"separation {self.separation:.3f} m too close to move off (S_p(0) {self.ssm_rest:.3f} m, "
+                   "ISO/TS 15066)")
             if self.mode != "stopped":
-                self.protective_stop(reason)
+                self.protective_stop(why)
             if self.move.state in ("planning", "moving"):
                 self.move.state = "stopped"
             return None
@@ -453,13 +454,13 @@ class Controller:
         ahead = self.separation - TRACKING_BAND - margin * c
         return standing and allowed_speed(ahead, t_r, self.sensing_z, p) >= CREEP_SPEED
 
-    def _monitor(self, dt: float) -> None:
+    def _monitor(self, now: float, dt: float) -> None:
         """S_p at the current speed, and the speed override that keeps the separation above it.
 
         The override slows the trajectory's clock: it falls at most as fast as the monitored
         stop's deceleration and rises at most at the planning acceleration. When even a
         standing arm is too close (separation under S_p(0)) the arm is stopped. The speed
-        counts whatever its direction (the conservative reading of ISO/TS 15066).
+        counts in full unless the arm retreats (then only its stopping time counts).
         """
         p = self.ssm_params
         self.separation = self.link_separation()
@@ -467,8 +468,7 @@ class Controller:
         v_cmd_vec = self.commanded[1] if self.commanded is not None else np.zeros(3)
         v_cmd = float(np.linalg.norm(v_cmd_vec))
         v_r = max(v_cmd, self.tool_speed)
-        v_plan = (self.traj.at_time(self.time_on_trajectory(time.monotonic()))[1] if self.traj is not None
-                  else np.zeros(3))
+        v_plan = self.traj.at_time(now - self.traj_t0)[1] if self.traj is not None else np.zeros(3)
         # Retreating (commanded and planned motion both away from the human's closest part): the arm's
         # own approach terms S_r, S_s and the tracking band are nil; the stopping time still counts.
         away = self.towards_human(v_cmd_vec) == 0.0 and self.towards_human(v_plan) == 0.0
@@ -508,10 +508,6 @@ class Controller:
             self.events.append(Event(time.time(), "slow" if slowed else "speed", self._tool().tolist(),
                                      f"separation {self.separation:.3f} m, S_p {self.ssm.total:.3f} m"))
 
-    def time_on_trajectory(self, now: float) -> float:
-        """Time on the active trajectory [s] at monotonic ``now``."""
-        return now - self.traj_t0
-
     # ------------------------------------------------------------------ the control task
     def setpoint(self, now: float) -> tuple[dict[str, float], bool]:
         """The setpoint block for this tick, and whether it changed."""
@@ -523,7 +519,7 @@ class Controller:
             age = self.human_age()
             if age > self.settings.human_max_age:
                 self.protective_stop(f"human data stale: the last sample is {age:.3f} s old")
-        self._monitor(dt)
+        self._monitor(now, dt)
         if self.mode == "moving" and self.traj is not None:
             t = now - self.traj_t0
             p, v, a = self.traj.at_time(t)

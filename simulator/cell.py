@@ -69,7 +69,8 @@ def processes(
             log.close()
 
 
-def _wait_ready(client: httpx.Client, procs: dict[str, subprocess.Popen], timeout: float = 30.0) -> None:
+def wait_ready(client: httpx.Client, procs: dict[str, subprocess.Popen], timeout: float = 30.0) -> None:
+    """Block until the service is connected and knows the arm; raise if a process dies or it takes too long."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         for name, p in procs.items():
@@ -103,7 +104,7 @@ def run_cell(scenario_name: str, out: Path, timeout: float, view: bool = False) 
     auth = {"Authorization": f"Bearer {token}"}
     with processes(commands, out / "logs", {"SPADER_TOKEN": token}) as procs, \
             httpx.Client(base_url=url, timeout=5.0, headers=auth) as client:
-        _wait_ready(client, procs)
+        wait_ready(client, procs)
         if view:  # the live view; the token is for the page's controls, shown here only
             import webbrowser
 
