@@ -2,8 +2,9 @@
 
 Each sample is an operator pose (``models.operator``), a start and a goal in free space
 (cell centres or arbitrary points), the network input of paper Fig. 3 and the target of
-Fig. 4. The label is ``service.core.cellpath.cell_path`` (fewest waypoints, then shortest,
-deterministic ties), and it is kept only if the core realises it as a verified trajectory.
+Fig. 4. The label is ``service.core.cellpath.grid_path`` of the input grid (fewest waypoint
+cells, then shortest, deterministic ties), a function of what the network reads; it is kept
+only if the core realises it as a verified trajectory on the continuous scene.
 Half the draws whose direct path is clear are dropped (``DIRECT_KEEP``) so that blocked
 configurations make up a good share of the data. Sample ``i`` draws from
 ``default_rng([seed, i])``, so the data set is the same for any ``--jobs``.
@@ -22,15 +23,15 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from service.core.cellpath import cell_path
+from service.core.cellpath import MAX_LABEL_WAYPOINTS, centres, grid_path
 from service.core.envelope import DEFAULT_CLEARANCE, build_envelope
 from service.core.grid import DEFAULT_GRID, Grid
 from service.core.pipeline import PlanProblem, realise
 
 from .operator import sample_operator
 
-GENERATOR_VERSION = "1"
-MAX_WAYPOINTS = 4  # label cells stored per sample (more is rejected) [-]
+GENERATOR_VERSION = "2"
+MAX_WAYPOINTS = MAX_LABEL_WAYPOINTS  # label cells stored per sample [-]
 CENTRE_SHARE = 0.7  # share of starts and goals placed on cell centres [-]
 MIN_MOVE = 0.1  # shortest start-goal distance sampled [m]
 MAX_TRIES = 200  # draws per sample before giving up [-]
@@ -71,15 +72,14 @@ def make_sample(seed: int, index: int, grid: Grid = DEFAULT_GRID, clearance: flo
         if float(env.distance(start)) < clearance or float(env.distance(goal)) < clearance:
             rejected["end_in_envelope"] += 1
             continue
-        path = cell_path(start, goal, env, clearance, grid)
-        if path is None or len(path.cells) > MAX_WAYPOINTS:
+        path = grid_path(grid.encode(start, goal, env, clearance), grid)
+        if path is None:
             rejected["no_cell_path"] += 1
             continue
         if not path.cells and rng.random() >= DIRECT_KEEP:
             rejected["direct_thinned"] += 1
             continue
-        wps = np.array([grid.centre(c) for c in path.cells]).reshape(-1, 3)
-        if realise(PlanProblem(start, goal, env, clearance, grid=grid), wps) is None:
+        if realise(PlanProblem(start, goal, env, clearance, grid=grid), centres(grid, path)) is None:
             rejected["not_verified"] += 1
             continue
         return Sample(start.tolist(), goal.tolist(), human, list(path.cells), path.length, dict(rejected))

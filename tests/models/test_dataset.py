@@ -4,6 +4,7 @@ import numpy as np
 
 from models.dataset import card, generate, make_sample, scenarios, to_arrays, write
 from models.operator import sample_operator
+from service.core.cellpath import grid_path
 from service.core.envelope import build_envelope
 from service.core.grid import DEFAULT_GRID
 from service.core.pipeline import PlanProblem, realise
@@ -33,7 +34,10 @@ def test_labels_are_verified_and_arrays_consistent(tmp_path):
     assert data["inputs"].shape == data["targets"].shape == (40, 125)
     assert set(np.unique(data["inputs"])) <= {-0.5, 0.0, 0.5, 1.0}
     assert np.all((data["targets"] > 0).sum(axis=1) == data["n_waypoints"])
-    for s, req in zip(samples, scenarios(data), strict=True):
+    for k, (s, req) in enumerate(zip(samples, scenarios(data), strict=True)):
+        # the label is a function of the network input alone, and it verifies on the continuous scene
+        label = grid_path(data["inputs"][k], DEFAULT_GRID)
+        assert label is not None and list(label.cells) == s.cells
         env = build_envelope(req["human"])
         wps = np.array([DEFAULT_GRID.centre(cell) for cell in s.cells]).reshape(-1, 3)
         assert realise(PlanProblem(np.array(req["start"]), np.array(req["goal"]), env), wps) is not None
