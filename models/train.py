@@ -1,12 +1,14 @@
 """`spader train`: the paper's MLP structures on a data set, a Table-3 report, ONNX export.
 
-Needs the ``train`` extra (PyTorch). Sigmoid hidden layers as in the paper; the output is
+Needs the ``train`` extra (PyTorch). The grid values are read as categories (a first layer
+without weights, see ``build_mlp``), then sigmoid hidden layers as in the paper; the output is
 ``tanh(z / 2) = 2 sigmoid(z) - 1`` in (-1, 1) for the +1 / -1 targets, trained with the
 binary cross-entropy on the logits ``z`` (a tanh output trained by squared error on targets
 at exactly +/-1 saturates and stops learning: measured, it then predicts no waypoint at all).
-Adam, a shuffled train / validation / test split (80 / 10 / 10), the training split grown
-eightfold by the symmetries of the cell that keep z up (swap x and y, mirror x, mirror y:
-the geometry, the envelope model and the label are all unchanged by them), and early
+Adam under a one-cycle schedule, a shuffled train / validation / test split (80 / 10 / 10),
+the training split grown eightfold by the symmetries of the cell that keep z up (swap x and
+y, mirror x, mirror y: the geometry, the envelope model and the label are unchanged by them,
+except for the index tie-break between exact mirror images), and early
 stopping on the validation squared error, the paper's MSE. The report adds to the
 paper's R and MSE what it lacks: the exact waypoint-cell hit rate, the first-choice
 validity (the first decoded candidate realises as a verified trajectory), the planner's
@@ -27,7 +29,7 @@ from tqdm import tqdm
 
 from service.core.decoding import decode
 from service.core.envelope import build_envelope
-from service.core.grid import DEFAULT_GRID
+from service.core.grid import DEFAULT_GRID, GOAL_VALUE, OBSTACLE_VALUE, START_VALUE
 from service.core.pipeline import PlanProblem, plan, realise
 
 from .dataset import scenarios
@@ -36,6 +38,8 @@ PAPER_STRUCTURES = ((200,), (150, 50), (150, 70))
 PAPER_TABLE3 = {"200": (0.9405, 0.0038), "150-50": (0.94, 0.0034), "150-70": (0.96, 0.0025)}
 OPSET = 17
 MIN_IMPROVEMENT = 1e-3  # relative drop of validation MSE that resets early stopping [-]
+LEARNING_RATE = 3e-3  # peak of the one-cycle schedule [-]
+BATCH = 512  # samples per step [-]
 PARITY_TOLERANCE = 1e-5  # largest |onnxruntime - torch| accepted on export [-]
 
 
@@ -64,16 +68,27 @@ def split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def build_mlp(hidden: tuple[int, ...], n: int = DEFAULT_GRID.size):  # noqa: ANN201 - torch is optional
-    """The paper's feedforward network: sigmoid hidden layers, then logits, then tanh(z / 2)."""
+    """The paper's feedforward network: sigmoid hidden layers, then logits, then tanh(z / 2).
+
+    The first layer has no weights: it reads each of the ``n`` grid values as its category
+    (start, goal, obstacle; free is all zero), 3n inputs to the first hidden layer. The
+    values 0.5, -0.5 and 1 are labels, not magnitudes, and a network fed them as numbers
+    must first learn to tell them apart (measured: it then stays at the base rates).
+    """
     import torch
     import torch.nn as nn
+
+    class Categories(nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return torch.cat([(x == START_VALUE).float(), (x == GOAL_VALUE).float(),
+                              (x == OBSTACLE_VALUE).float()], dim=1)
 
     class PlusMinusOne(nn.Module):
         def forward(self, z: torch.Tensor) -> torch.Tensor:
             return torch.tanh(0.5 * z)
 
-    layers: list[nn.Module] = []
-    width = n
+    layers: list[nn.Module] = [Categories()]
+    width = 3 * n
     for h in hidden:
         layers += [nn.Linear(width, h), nn.Sigmoid()]
         width = h
@@ -95,18 +110,22 @@ def symmetries(a: np.ndarray, shape: tuple[int, int, int] = DEFAULT_GRID.shape) 
     return np.ascontiguousarray(np.concatenate(out))
 
 
-def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=2e-3, batch=256):  # noqa: ANN001, ANN201
-    """Train one structure with early stopping on validation MSE; returns the best model and its epochs."""
+def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=LEARNING_RATE, batch=BATCH):  # noqa: ANN001, ANN201
+    """Train one structure with early stopping on validation MSE; returns the best model and its epochs.
+
+    Adam under a one-cycle schedule (warm-up to ``lr``, then cosine decay over ``epochs``).
+    """
     import torch
 
     torch.manual_seed(seed)
     model = build_mlp(hidden)
     logits = model[:-1]
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
-    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=max(patience // 3, 2))
-    bce = torch.nn.BCEWithLogitsLoss()
     xt, yt = torch.from_numpy(symmetries(x_tr)), torch.from_numpy((symmetries(y_tr) + 1) / 2)
     xv, yv = torch.from_numpy(x_va), torch.from_numpy(y_va)
+    steps = epochs * ((len(xt) + batch - 1) // batch)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps)
+    bce = torch.nn.BCEWithLogitsLoss()
     gen = torch.Generator().manual_seed(seed)
     best, best_state, since, done = np.inf, None, 0, 0
     bar = tqdm(range(epochs), desc="train " + "-".join(map(str, hidden)), unit="epoch")
@@ -119,10 +138,10 @@ def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=2e-3, batch=2
             loss = bce(logits(xt[idx]), yt[idx])
             loss.backward()
             opt.step()
+            sched.step()
         model.eval()
         with torch.no_grad():
             val = float(torch.mean((model(xv) - yv) ** 2))
-        sched.step(val)
         bar.set_postfix(val_mse=f"{val:.5f}")
         done = epoch + 1
         if val < best * (1 - MIN_IMPROVEMENT):
