@@ -1,8 +1,11 @@
 """The ``mlp`` planner's model: one onnxruntime session over the exported waypoint network.
 
 The session is created once (at start-up: in the CLI's ``main``, in the service's lifespan)
-and reused for every request. One intra-op and one inter-op thread: the network is tiny
-(125-150-70-125), so threads only add hand-over latency (measured in ``make bench``).
+and reused for every request. One intra-op and one inter-op thread: a second intra-op
+thread makes one inference of the shipped 1024-1024 network about 1.5x faster (about 0.17
+against 0.26 ms, ``make bench``), but in the cell it would take the core the control tick
+and the PLC emulator share, and inference is a small part of an mlp plan (verification
+of the candidates is most of it).
 The model only proposes waypoints; ``service.core.pipeline`` realises and verifies them.
 """
 

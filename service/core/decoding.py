@@ -2,8 +2,9 @@
 
 The paper's decoding: cells with an output above 0 are the waypoints, ordered so that the
 last intermediate point is the one nearest the goal. The alternatives, tried in turn when
-the first does not verify, are the best single cell, then the best two and three cells by
-output (each set ordered the same way), then every cell above a lower threshold. Each
+the first does not verify, are each of the ``SINGLE_ALTERNATIVES`` best cells alone, then
+the best two and three cells by output (each set ordered the same way), then every cell
+above a lower threshold. Each
 candidate is only a proposal: the pipeline realises and verifies it.
 """
 
@@ -17,6 +18,7 @@ from .grid import Grid
 WAYPOINT_THRESHOLD = 0.0  # an output above this marks a waypoint cell (targets are +1 / -1) [-]
 LOOSE_THRESHOLD = -0.5  # the last alternative admits cells above this [-]
 MAX_WAYPOINTS = 4  # candidates with more cells are not proposed [-]
+SINGLE_ALTERNATIVES = 6  # best cells proposed one at a time after the first choice [-]
 
 
 def order_for_goal(points: FloatArray, goal: FloatArray) -> FloatArray:
@@ -33,7 +35,8 @@ def decode(scores: FloatArray, goal: FloatArray, grid: Grid) -> list[FloatArray]
         raise ValueError(f"scores: expected {grid.size} outputs, got {s.shape}")
     by_score = np.argsort(-s, kind="stable")
     sets: list[np.ndarray] = [np.flatnonzero(s > WAYPOINT_THRESHOLD)]
-    sets += [by_score[:k] for k in (1, 2, 3)]
+    sets += [by_score[k : k + 1] for k in range(SINGLE_ALTERNATIVES)]
+    sets += [by_score[:k] for k in (2, 3)]
     sets.append(np.flatnonzero(s > LOOSE_THRESHOLD))
     out: list[FloatArray] = []
     seen: set[tuple[int, ...]] = set()

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from service.core.decoding import decode, order_for_goal
+from service.core.decoding import SINGLE_ALTERNATIVES, decode, order_for_goal
 from service.core.grid import DEFAULT_GRID
 
 
@@ -28,8 +28,14 @@ def test_alternatives_are_ranked_and_distinct():
     keys = [tuple(map(tuple, np.round(c, 6))) for c in cands]
     assert len(keys) == len(set(keys))
     np.testing.assert_allclose(cands[0], [[0.2, 0.2, 0.2]])  # the positive cell
-    assert len(cands[1]) == 2 and len(cands[2]) == 3  # then the best two, three by score
-    np.testing.assert_allclose(cands[1][-1], [0.3, 0.3, 0.3])
+    # then the next best cells alone (the best alone is the first choice again), in score order
+    singles = cands[1:SINGLE_ALTERNATIVES]
+    assert all(len(c) == 1 for c in singles)
+    np.testing.assert_allclose(singles[0], [[0.3, 0.3, 0.3]])
+    np.testing.assert_allclose(singles[1], [[0.4, 0.4, 0.4]])
+    two, three = cands[SINGLE_ALTERNATIVES], cands[SINGLE_ALTERNATIVES + 1]
+    assert len(two) == 2 and len(three) == 3  # then the best two, three by score
+    np.testing.assert_allclose(two[-1], [0.3, 0.3, 0.3])
 
 
 def test_no_positive_cell_proposes_the_direct_path_first():
