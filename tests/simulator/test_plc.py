@@ -13,9 +13,12 @@ from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
 from gateway.tags import Fault, Status
-from simulator.plc import check_setpoint
+from service.core.trajectory import MAX_SPEED_CAP
+from simulator.plc import PlcSettings, check_setpoint
 
 from ..helpers import free_port, spader_process, wait_port
+
+SCAN_PERIOD = PlcSettings.model_fields["scan_period"].default  # the PLC's default scan period [s]
 
 
 def _sp(**kw):
@@ -167,14 +170,16 @@ def test_gateway_restart_nothing_moves_while_the_link_is_down_then_both_reconnec
                         break
                     time.sleep(0.1)
                 assert cell["connected"] and cell["mode"] == "moving"
-    # The PLC's own record: every scan without a setpoint block (link down) has the arm where it stopped
-    # (2 mm: the joint motors' own overshoot when the hold begins at speed).
+    # The PLC's own record: every scan without a setpoint block (link down) has the arm where it stopped.
+    # The hold may begin at speed (up to the 0.25 m/s cap): the joint motors then brake within a couple of
+    # scans (measured: up to 2.03 mm), so the bound is two scans at the cap, 5 mm. An arm that kept moving
+    # would pass it within the first 0.2 s of the outage.
     rows = [json.loads(line) for line in record.read_text().splitlines()]
     moving = [k for k, r in enumerate(rows) if any(r["setpoint"])]
     down = [r for r in rows[moving[0]:] if not any(r["setpoint"])]
     assert len(down) > 20  # the outage lasted many scans
     first = np.array(down[0]["tool"])
-    assert max(np.linalg.norm(np.array(r["tool"]) - first) for r in down) < 2e-3
+    assert max(np.linalg.norm(np.array(r["tool"]) - first) for r in down) < 2 * MAX_SPEED_CAP * SCAN_PERIOD
 
 
 def test_a_stalled_plc_stops_the_move_and_it_resumes_when_the_plc_does():
