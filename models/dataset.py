@@ -31,7 +31,6 @@ from service.core.pipeline import PlanProblem, realise
 from .operator import sample_operator
 
 GENERATOR_VERSION = "2"
-MAX_WAYPOINTS = MAX_LABEL_WAYPOINTS  # label cells stored per sample [-]
 CENTRE_SHARE = 0.7  # share of starts and goals placed on cell centres [-]
 MIN_MOVE = 0.1  # shortest start-goal distance sampled [m]
 MAX_TRIES = 200  # draws per sample before giving up [-]
@@ -114,7 +113,7 @@ def to_arrays(samples: list[Sample], grid: Grid = DEFAULT_GRID, clearance: float
     """Network inputs and targets (float32) and the raw scenarios, for ``np.savez``."""
     x = np.empty((len(samples), grid.size), np.float32)
     y = np.empty((len(samples), grid.size), np.float32)
-    cells = np.zeros((len(samples), MAX_WAYPOINTS, 3), np.int8)
+    cells = np.zeros((len(samples), MAX_LABEL_WAYPOINTS, 3), np.int8)
     for k, s in enumerate(samples):
         env = build_envelope(s.human)
         x[k] = grid.encode(np.array(s.start), np.array(s.goal), env, clearance)

@@ -22,7 +22,7 @@ from .geometry import FloatArray, point_segment_distance
 from .grid import GOAL_VALUE, OBSTACLE_VALUE, START_VALUE, Grid
 
 BLOCK_RADIUS_FACTOR = float(np.sqrt(3.0) / 2.0)  # blocking sphere radius of an obstacle cell, in pitches [-]
-MAX_LABEL_WAYPOINTS = 2  # longer labels are not produced [-]
+MAX_LABEL_WAYPOINTS = 2  # longer labels are not produced (grid_path tries one, then two) [-]
 _ROUND = 1e-9  # lengths equal to this are ties [m]
 
 
@@ -75,8 +75,6 @@ def grid_path(encoding: FloatArray, grid: Grid) -> CellPath | None:
         cost = np.where(one, np.round((dist[s] + dist[:, g]) / _ROUND) * _ROUND, np.inf)
         w = int(np.lexsort((np.arange(grid.size), -gap, -z, cost))[0])
         return _path(grid, (w,), float(dist[s, w] + dist[w, g]))
-    if MAX_LABEL_WAYPOINTS < 2:
-        return None
     clear = ~blocks.any(-1)  # (size, size)
     two = free[:, None] & free[None, :] & clear & clear_s[:, None] & clear_g[None, :]
     if not two.any():
@@ -91,8 +89,8 @@ def grid_path(encoding: FloatArray, grid: Grid) -> CellPath | None:
 
 
 def _path(grid: Grid, flat: tuple[int, ...], length: float) -> CellPath:
-    cells = tuple(tuple(int(v) + 1 for v in np.unravel_index(f, grid.shape)) for f in flat)
-    return CellPath(cells, length)  # type: ignore[arg-type]
+    ijk = [np.unravel_index(f, grid.shape) for f in flat]
+    return CellPath(tuple((int(i) + 1, int(j) + 1, int(k) + 1) for i, j, k in ijk), length)
 
 
 def centres(grid: Grid, path: CellPath) -> FloatArray:

@@ -4,8 +4,8 @@ The paper's decoding: cells with an output above 0 are the waypoints, ordered so
 last intermediate point is the one nearest the goal. The alternatives, tried in turn when
 the first does not verify, are each of the ``SINGLE_ALTERNATIVES`` best cells alone, then
 the best two and three cells by output (each set ordered the same way), then every cell
-above a lower threshold. Each
-candidate is only a proposal: the pipeline realises and verifies it.
+above a lower threshold. Each candidate is only a proposal: the pipeline realises and
+verifies it.
 """
 
 from __future__ import annotations
