@@ -21,9 +21,19 @@ _EPS = 1e-12  # squared length below which a segment is treated as a point [m^2]
 
 
 def _components(*xs: ArrayLike) -> list[FloatArray]:
-    """Broadcast (..., 3) inputs together and return them component first, (3, ...)."""
-    arrs = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in xs))
-    return [np.moveaxis(x, -1, 0) for x in arrs]
+    """(..., 3) inputs as component-first views (3, ...) of equal rank, which broadcast against each other.
+
+    Only leading unit axes are added (no copy, no explicit broadcast): the arithmetic
+    broadcasts, which matters for the small batches of the verifier.
+    """
+    arrs = [np.asarray(x, dtype=float) for x in xs]
+    nd = max(a.ndim for a in arrs)
+    out = []
+    for a in arrs:
+        if a.ndim < nd:
+            a = a.reshape((1,) * (nd - a.ndim) + a.shape)
+        out.append(a.transpose((nd - 1, *range(nd - 1))))
+    return out
 
 
 def _dot(u: FloatArray, v: FloatArray) -> FloatArray:

@@ -13,20 +13,24 @@ from .geometry import FloatArray
 
 
 def quintic_coefficients(
-    u0: ArrayLike, v0: ArrayLike, a0: ArrayLike, u1: ArrayLike, v1: ArrayLike, a1: ArrayLike, T: float
+    u0: ArrayLike, v0: ArrayLike, a0: ArrayLike, u1: ArrayLike, v1: ArrayLike, a1: ArrayLike,
+    T: float | ArrayLike,
 ) -> FloatArray:
     """Closed form of eq. (4) for duration ``T`` [s]: coefficients (6, ...) of the segment.
+
+    ``T`` may be an array broadcasting against the end values (many segments in one call).
 
     The paper prints a4 with ``(3 a0 - a1) T^2``; the correct term is ``(3 a0 - 2 a1) T^2``
     (the matrix form, ``quintic_coefficients_matrix``, is the test oracle).
     """
     u0, v0, a0, u1, v1, a1 = (np.asarray(x, dtype=float) for x in (u0, v0, a0, u1, v1, a1))
-    if not T > 0:
-        raise ValueError(f"T: segment duration must be > 0 s, got {T}")
+    d = np.asarray(T, dtype=float)
+    if not np.all(d > 0):
+        raise ValueError(f"T: segment duration must be > 0 s, got {d.min()}")
     h = u1 - u0
-    c3 = (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3)
-    c4 = (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4)
-    c5 = (12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T**2) / (2 * T**5)
+    c3 = (20 * h - (8 * v1 + 12 * v0) * d - (3 * a0 - a1) * d**2) / (2 * d**3)
+    c4 = (-30 * h + (14 * v1 + 16 * v0) * d + (3 * a0 - 2 * a1) * d**2) / (2 * d**4)
+    c5 = (12 * h - 6 * (v1 + v0) * d - (a0 - a1) * d**2) / (2 * d**5)
     return np.stack(np.broadcast_arrays(u0, v0, 0.5 * a0, c3, c4, c5))
 
 

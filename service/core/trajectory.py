@@ -12,7 +12,8 @@ waypoints and goal, at rest at both ends, so that the Cartesian speed stays at o
 * at an interior waypoint the tool passes with a velocity along the bisector of the two
   edges, slower the sharper the turn (``corner_speed=0`` stops at every waypoint, and the
   path is then exactly the polyline);
-* a final uniform time scaling, measured on dense samples, makes the limits hold exactly.
+* a final uniform time scaling makes the limits hold exactly; the peaks it scales by are
+  certified bounds over the whole trajectory (``bernstein.max_norm``), not samples.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import bernstein
 from .geometry import FloatArray
 from .quintic import quintic_coefficients
 
@@ -31,7 +33,8 @@ DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
 HEADROOM = 0.92  # share of the speed and acceleration limits a plan from rest uses, so a replan in motion
 # can still turn or brake within the limits (a replan itself may use them all) [-]
 RAMP_PEAK_FACTOR = 1.5  # peak acceleration of a smoothstep ramp = 1.5 dv / T [-]
-LIMIT_CHECK_PERIOD = 0.002  # sampling period of the limit measurement [s]
+PEAK_RTOL = 1e-5  # relative tightness of the certified peak bounds [-]
+_GAUSS_S, _GAUSS_W = np.polynomial.legendre.leggauss(16)  # path-length quadrature on [-1, 1] per segment
 _DERIV1 = np.arange(1.0, 6.0)  # d/dt t^i = i t^(i-1), i = 1..5
 _DERIV2 = np.array([2.0, 6.0, 12.0, 20.0])  # d2/dt2 t^i = i (i-1) t^(i-2), i = 2..5
 STATIONARY_DURATION = 0.01  # duration of a move whose start is its goal [s]
@@ -112,17 +115,25 @@ class Trajectory:
         powers = np.power(float(k), -np.arange(6.0))
         return Trajectory(self.t0 * k, self.T * k, self.coeffs * powers[None, :, None])
 
-    def peaks(self, period: float = LIMIT_CHECK_PERIOD) -> tuple[float, float]:
-        """Peak speed [m/s] and peak acceleration norm [m/s^2], measured every ``period`` [s]."""
-        _, v, a = self.at_time(self.sample_times(period))
-        return float(np.linalg.norm(v, axis=1).max()), float(np.linalg.norm(a, axis=1).max())
+    def control_points(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Bernstein control points of position (m, 6, 3), velocity (m, 5, 3) and acceleration (m, 4, 3)."""
+        pos = bernstein.control_points(self.coeffs, self.T)
+        vel = bernstein.derivative(pos, self.T)
+        return pos, vel, bernstein.derivative(vel, self.T)
 
-    def path_length(self, period: float = LIMIT_CHECK_PERIOD) -> float:
-        """Length [m] of the tool path, integrated from the speed every ``period`` [s]."""
-        t = self.sample_times(period)
-        _, v, _ = self.at_time(t)
-        s = np.linalg.norm(v, axis=1)
-        return float(np.sum(0.5 * (s[1:] + s[:-1]) * np.diff(t)))
+    def peaks(self) -> tuple[float, float]:
+        """Peak speed [m/s] and peak acceleration norm [m/s^2]: certified upper bounds, tight to ``PEAK_RTOL``."""
+        _, vel, acc = self.control_points()
+        return bernstein.max_norm(vel, PEAK_RTOL)[0], bernstein.max_norm(acc, PEAK_RTOL)[0]
+
+    def path_length(self) -> float:
+        """Length [m] of the tool path: the speed integrated by 16-point Gauss-Legendre per segment."""
+        half = 0.5 * self.T
+        local = half[:, None] * (_GAUSS_S[None, :] + 1.0)  # (m, 16) local times
+        P = np.power(local[..., None], np.arange(5.0))  # (m, 16, 5)
+        vc = self.coeffs[:, 1:] * _DERIV1[None, :, None]  # (m, 5, 3) velocity coefficients
+        v = np.einsum("mkj,mjd->mkd", P, vc)
+        return float(np.sum(half[:, None] * _GAUSS_W[None, :] * np.linalg.norm(v, axis=-1)))
 
     def segments_table(self) -> list[dict[str, object]]:
         """Segments as plain data: time span [s] and coefficients per axis (x, y, z)."""
@@ -214,12 +225,8 @@ def from_knots(knots: Sequence[tuple[FloatArray, FloatArray, FloatArray]], durat
     if len(durations) != len(knots) - 1:
         raise ValueError("durations: need one duration per piece between consecutive knots")
     T = np.asarray(durations, dtype=float)
-    coeffs = np.stack(
-        [
-            quintic_coefficients(k0[0], k0[1], k0[2], k1[0], k1[1], k1[2], float(t))
-            for k0, k1, t in zip(knots[:-1], knots[1:], T, strict=True)
-        ]
-    )
+    p, v, a = (np.array([k[i] for k in knots], dtype=float) for i in range(3))
+    coeffs = np.moveaxis(quintic_coefficients(p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:], T[:, None]), 0, 1)
     t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
     return Trajectory(t0, T, coeffs)
 
@@ -281,15 +288,14 @@ def via_points(
 
 
 def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> Trajectory:
-    """The trajectory uniformly time-scaled so its measured peaks meet the limits (slower or faster)."""
-    for _ in range(3):
-        vpk, apk = traj.peaks()
-        k = max(vpk / max_speed, np.sqrt(apk / max_acceleration))
-        if abs(k - 1.0) < 1e-4:
-            break
-        # A hair of margin so that the limit also holds between the measurement samples.
-        traj = traj.scaled(k * (1 + 2e-4))
-    return traj
+    """The trajectory uniformly time-scaled so its peaks meet the limits (slower or faster).
+
+    The certified peaks scale exactly (speed by 1/k, acceleration by 1/k^2), so one
+    measurement suffices; a hair of margin covers rounding.
+    """
+    vpk, apk = traj.peaks()
+    k = max(vpk / max_speed, np.sqrt(apk / max_acceleration))
+    return traj.scaled(k * (1 + 1e-6)) if k > 0 else traj
 
 
 def fit_from_state(

@@ -21,6 +21,12 @@ def _continuity(traj):
     return max(jumps)
 
 
+def _sampled_peaks(traj, period=0.0005):
+    """Peak speed and acceleration measured on dense samples: the oracle of the certified ``peaks``."""
+    _, v, a = traj.at_time(traj.sample_times(period))
+    return float(np.linalg.norm(v, axis=1).max()), float(np.linalg.norm(a, axis=1).max())
+
+
 def _eval_segment(traj, k, local):
     from service.core.quintic import evaluate
 
@@ -36,9 +42,12 @@ def test_via_points_invariants(points, vmax, amax, corner):
     np.testing.assert_allclose(p[1], pts[-1], atol=1e-9)
     np.testing.assert_allclose(v, 0.0, atol=1e-9)
     np.testing.assert_allclose(a, 0.0, atol=1e-8)
-    vpk, apk = traj.peaks(0.001)
+    vpk, apk = _sampled_peaks(traj)
     assert vpk <= vmax * 1.001
     assert apk <= amax * 1.001
+    bound_v, bound_a = traj.peaks()  # certified: never under the samples, and tight
+    assert vpk - 1e-12 <= bound_v <= vpk * 1.001 + 1e-9  # 1e-12: floating rounding
+    assert apk - 1e-12 <= bound_a <= apk * 1.001 + 1e-9
     assert _continuity(traj) < 1e-7
     assert np.all(np.isfinite(traj.coeffs))
 
@@ -107,5 +116,5 @@ def test_replanning_start_keeps_the_state_in_motion(points, v0, a0):
     np.testing.assert_allclose(pe, pts[-1], atol=1e-9)
     np.testing.assert_allclose(ve, 0.0, atol=1e-9)
     assert _continuity(traj) < 1e-7
-    vpk, _ = traj.peaks(0.001)
+    vpk, _ = _sampled_peaks(traj)
     assert vpk <= 0.25 * 1.002

@@ -1,4 +1,6 @@
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from service.core.envelope import Envelope, build_envelope
 from service.core.grid import DEFAULT_GRID
@@ -54,3 +56,20 @@ def test_moves_along_and_between_the_faces_of_the_box_verify():
         assert v.ok, (path, v.reason)
     outside = via_points(np.array([[0.05, 0.3, 0.3], [0.0499, 0.1, 0.3]]))
     assert not _verify(outside, Envelope.empty()).ok
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.6]))
+def test_verify_agrees_with_a_dense_oracle(seed, corner):
+    """Accepted only if dense samples keep the clearance; refused only if they come within 1 mm of it."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0.05, 0.55, (rng.integers(2, 5), 3))
+    traj = via_points(pts, corner_speed=corner)
+    env = build_envelope({k: rng.uniform(0.0, 0.6, 3).tolist() for k in ("head", "left_wrist", "right_wrist")})
+    v = verify(traj, env, 0.05, *BOX, 0.25, 0.5, pts[0], pts[-1])
+    p, _, _ = traj.at_time(traj.sample_times(0.0005))
+    dense = float(env.distance(p).min())
+    if v.ok:
+        assert dense >= 0.05 and v.clearance_bound <= dense + 1e-9
+    else:
+        assert dense < 0.05 + 1e-3, v.reason

@@ -1,0 +1,178 @@
+"""Bernstein (Bezier) form of polynomial trajectory pieces, and certified bounds from it.
+
+A polynomial piece of degree n on [0, T] is ``sum_k b_k B_k^n(t / T)`` with control
+points ``b_k``. The piece lies in the convex hull of its control points, and halving it
+(de Casteljau at 1/2) gives two control polygons that close in on the curve
+quadratically. Every bound here follows from the hull property, so it holds over the
+whole piece, not only at samples:
+
+* the norm of a vector polynomial is at most the largest norm of its control points
+  (a norm is convex), and a piece whose control points are all inside a box is inside it;
+* a piece stays within ``max_k dist(b_k, [b_0, b_n])`` of its chord ``b_0``-``b_n`` (a
+  capsule around the chord is convex), so its distance to the human envelope is at least
+  the chord's distance less that radius.
+
+Each bound is tightened by branch and bound: only the pieces whose bound does not yet
+decide the question are halved, so a trajectory far from every limit costs one pass.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+
+from .envelope import Envelope
+from .geometry import FloatArray
+
+MAX_DEPTH = 24  # halvings of one piece before a bound is given up on (then it stays conservative) [-]
+MAX_PIECES = 4096  # open pieces per level before refinement stops (the bound stays conservative) [-]
+PRESPLIT = 3  # halvings of every segment before the clearance bound is first taken (8 sub-pieces) [-]
+
+
+def _to_bernstein(n: int) -> FloatArray:
+    """Matrix from power coefficients in s = t / T to Bernstein control points, degree ``n``."""
+    return np.array([[comb(k, j) / comb(n, j) if j <= k else 0.0 for j in range(n + 1)] for k in range(n + 1)])
+
+
+def _left_half(n: int) -> FloatArray:
+    """The de Casteljau matrix of the first half [0, 1/2] of a degree-``n`` piece."""
+    return np.array([[comb(i, j) / 2.0**i if j <= i else 0.0 for j in range(n + 1)] for i in range(n + 1)])
+
+
+_CACHE: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+
+def _matrices(n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    if n not in _CACHE:
+        left = _left_half(n)
+        _CACHE[n] = (_to_bernstein(n), left, left[::-1, ::-1].copy())  # the right half mirrors the left
+    return _CACHE[n]
+
+
+def control_points(coeffs: FloatArray, T: FloatArray) -> FloatArray:
+    """Control points (m, n+1, d) of pieces with power coefficients (m, n+1, d) in local time on [0, T] [s]."""
+    c = np.asarray(coeffs, dtype=float)
+    n = c.shape[1] - 1
+    scaled = c * np.power(np.asarray(T, dtype=float)[:, None, None], np.arange(n + 1.0)[None, :, None])
+    return np.asarray(np.einsum("kj,mjd->mkd", _matrices(n)[0], scaled))
+
+
+def derivative(ctrl: FloatArray, T: FloatArray) -> FloatArray:
+    """Control points (m, n, d) of the time derivative of pieces ``ctrl`` (m, n+1, d) lasting ``T`` [s]."""
+    n = ctrl.shape[1] - 1
+    return np.asarray(n * np.diff(ctrl, axis=1) / np.asarray(T, dtype=float)[:, None, None])
+
+
+def _presplit_matrix(n: int, levels: int) -> FloatArray:
+    """Stacked de Casteljau matrices (2^levels (n+1), n+1) of the 2^levels equal sub-pieces, in time order."""
+    _, left, right = _matrices(n)
+    mats = [np.eye(n + 1)]
+    for _ in range(levels):
+        mats = [h @ m for m in mats for h in (left, right)]
+    return np.concatenate(mats)
+
+
+def split(ctrl: FloatArray) -> FloatArray:
+    """Both halves of every piece: (2m, n+1, d), all first halves, then all second halves."""
+    _, left, right = _matrices(ctrl.shape[1] - 1)
+    return np.concatenate([np.einsum("ij,mjd->mid", left, ctrl), np.einsum("ij,mjd->mid", right, ctrl)])
+
+
+def presplit(ctrl: FloatArray, levels: int = PRESPLIT) -> FloatArray:
+    """Every piece cut into 2^levels equal sub-pieces in one product: (m 2^levels, n+1, d), in time order."""
+    n = ctrl.shape[1] - 1
+    key = (n, levels)
+    if key not in _PRESPLIT:
+        _PRESPLIT[key] = _presplit_matrix(n, levels)
+    out = np.einsum("ij,mjd->mid", _PRESPLIT[key], ctrl)
+    return np.asarray(out.reshape(len(ctrl) * 2**levels, n + 1, ctrl.shape[2]))
+
+
+_PRESPLIT: dict[tuple[int, int], FloatArray] = {}
+
+
+def hull_radius(ctrl: FloatArray) -> FloatArray:
+    """Largest distance [m] of each piece's control points (m, n+1, 3) from its chord: the curve stays within it."""
+    a = ctrl[:, :1, :]
+    ab = ctrl[:, -1:, :] - a
+    ap = ctrl - a
+    ab2 = np.sum(ab * ab, axis=-1)
+    t = np.clip(np.sum(ap * ab, axis=-1) / np.where(ab2 > 1e-24, ab2, 1.0), 0.0, 1.0)
+    diff = ap - t[..., None] * ab
+    return np.asarray(np.sqrt(np.max(np.sum(diff * diff, axis=-1), axis=1)))
+
+
+def _ends(ctrl: FloatArray) -> FloatArray:
+    """The curve points at both ends of every piece, (2m, d)."""
+    return np.concatenate([ctrl[:, 0], ctrl[:, -1]])
+
+
+def max_norm(ctrl: FloatArray, rtol: float = 1e-5) -> tuple[float, float]:
+    """``(upper, reached)``: a certified bound on the largest norm over all pieces, and a norm the curve reaches.
+
+    ``reached <= max <= upper``, and ``upper <= reached (1 + rtol)`` unless a piece needed
+    more than ``MAX_DEPTH`` halvings (then ``upper`` is still a valid, looser bound).
+    """
+    if len(ctrl) == 0:
+        return 0.0, 0.0
+    norms = np.sqrt(np.sum(ctrl * ctrl, axis=-1))
+    reached = float(max(norms[:, 0].max(), norms[:, -1].max()))
+    settled = 0.0
+    for _ in range(MAX_DEPTH):
+        upper = norms.max(axis=1)
+        open_ = upper > reached * (1.0 + rtol) + 1e-12
+        settled = max(settled, float(upper[~open_].max(initial=0.0)))
+        if not open_.any() or 2 * int(open_.sum()) > MAX_PIECES:
+            return max(settled, float(upper.max())), reached
+        ctrl = split(ctrl[open_])
+        norms = np.sqrt(np.sum(ctrl * ctrl, axis=-1))
+        reached = max(reached, float(norms[:, -1].max()))
+    return max(settled, float(norms.max())), reached
+
+
+def within_box(ctrl: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> bool:
+    """True when every piece is certified inside the box [lo - tol, hi + tol] [m]; False when not (or undecided)."""
+    lo_t = np.asarray(lo, dtype=float) - tol
+    hi_t = np.asarray(hi, dtype=float) + tol
+    for _ in range(MAX_DEPTH):
+        ends = _ends(ctrl)
+        if np.any(ends < lo_t) or np.any(ends > hi_t):
+            return False
+        open_ = np.any((ctrl < lo_t) | (ctrl > hi_t), axis=(1, 2))
+        if not open_.any():
+            return True
+        if 2 * int(open_.sum()) > MAX_PIECES:
+            return False
+        ctrl = split(ctrl[open_])
+    return False
+
+
+def clearance(ctrl: FloatArray, envelope: Envelope, threshold: float, atol: float = 1e-3) -> tuple[float, float]:
+    """``(lower, reached)``: a certified lower bound on the distance [m] to the envelope surface, and one reached.
+
+    ``lower`` holds over the whole of every piece; ``reached`` is the distance at a curve
+    point. Pieces are halved until the bound decides ``distance >= threshold`` [m] either
+    way and, while it holds, until ``lower`` is within ``atol`` [m] of ``reached``. An
+    empty envelope gives ``(inf, inf)``.
+    """
+    if envelope.is_empty or len(ctrl) == 0:
+        return float("inf"), float("inf")
+    ctrl = presplit(ctrl)
+    reached = float(envelope.distance(np.concatenate([ctrl[:1, 0], ctrl[:, -1]])).min())
+    settled = float("inf")
+    for depth in range(MAX_DEPTH + 1):
+        a, b = ctrl[:, 0], ctrl[:, -1]
+        lower = envelope.segment_distance(a, b) - hull_radius(ctrl)
+        if depth:
+            reached = min(reached, float(envelope.distance(b[: len(b) // 2]).min()))  # the new midpoints
+        if reached < threshold:  # decided: the curve itself comes too close
+            return min(settled, float(lower.min())), reached
+        open_ = (lower < threshold) | (lower < reached - atol)
+        settled = min(settled, float(lower[~open_].min(initial=np.inf)))
+        if not open_.any():
+            return settled, reached
+        if depth == MAX_DEPTH or 2 * int(open_.sum()) > MAX_PIECES:
+            break
+        ctrl = split(ctrl[open_])
+    return min(settled, float(lower[open_].min())), reached
