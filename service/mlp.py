@@ -12,11 +12,12 @@ The model only proposes waypoints; ``service.core.pipeline`` realises and verifi
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from .core.decoding import decode
+from .core.decoding import candidates
 from .core.geometry import FloatArray
 from .core.grid import DEFAULT_GRID, Grid
 from .core.pipeline import PlanProblem
@@ -68,10 +69,10 @@ class WaypointModel:
         out = self._session.run(None, {self._input: np.asarray(x, np.float32)})[0]  # type: ignore[attr-defined]
         return np.asarray(out, dtype=float)
 
-    def __call__(self, problem: PlanProblem) -> list[FloatArray]:
-        """Ranked waypoint candidates [m] for ``problem`` (a ``WaypointProposer``)."""
+    def __call__(self, problem: PlanProblem) -> Iterator[FloatArray]:
+        """Ranked waypoint candidates [m] for ``problem``, built lazily (a ``WaypointProposer``)."""
         x = self.grid.encode(problem.start, problem.goal, problem.envelope, problem.clearance)
-        return decode(self.scores(x[None, :])[0], problem.goal, self.grid)
+        return candidates(self.scores(x[None, :])[0], problem.goal, self.grid)
 
 
 def load_or_warn(path: Path | str | None) -> tuple[WaypointModel | None, str]:

@@ -10,6 +10,8 @@ verifies it.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from .geometry import FloatArray
@@ -28,22 +30,39 @@ def order_for_goal(points: FloatArray, goal: FloatArray) -> FloatArray:
     return np.asarray(pts[np.argsort(-d, kind="stable")])
 
 
-def decode(scores: FloatArray, goal: FloatArray, grid: Grid) -> list[FloatArray]:
-    """Ranked, distinct candidate waypoint sets (each (k, 3) [m]) from the network output (size,)."""
+def candidates(scores: FloatArray, goal: FloatArray, grid: Grid) -> Iterator[FloatArray]:
+    """Ranked, distinct candidate waypoint sets (each (k, 3) [m]) from the network output (size,), lazily.
+
+    The pipeline usually needs only the first; the others are built when it asks.
+    Raises ``ValueError`` at once when ``scores`` has the wrong size.
+    """
     s = np.asarray(scores, dtype=float).reshape(-1)
     if s.shape != (grid.size,):
         raise ValueError(f"scores: expected {grid.size} outputs, got {s.shape}")
+    return _ranked(s, np.asarray(goal, dtype=float), grid)
+
+
+def _ranked(s: FloatArray, goal: FloatArray, grid: Grid) -> Iterator[FloatArray]:
+    seen: set[tuple[int, ...]] = set()
+    yield from _distinct([np.flatnonzero(s > WAYPOINT_THRESHOLD)], seen, goal, grid)
     by_score = np.argsort(-s, kind="stable")
-    sets: list[np.ndarray] = [np.flatnonzero(s > WAYPOINT_THRESHOLD)]
-    sets += [by_score[k : k + 1] for k in range(SINGLE_ALTERNATIVES)]
+    sets = [by_score[k : k + 1] for k in range(SINGLE_ALTERNATIVES)]
     sets += [by_score[:k] for k in (2, 3)]
     sets.append(np.flatnonzero(s > LOOSE_THRESHOLD))
-    out: list[FloatArray] = []
-    seen: set[tuple[int, ...]] = set()
+    yield from _distinct(sets, seen, goal, grid)
+
+
+def _distinct(sets: list[np.ndarray], seen: set[tuple[int, ...]], goal: FloatArray, grid: Grid) -> Iterator[
+    FloatArray
+]:
     for cells in sets:
         key = tuple(sorted(int(c) for c in cells))
         if key in seen or len(key) > MAX_WAYPOINTS:
             continue
         seen.add(key)
-        out.append(order_for_goal(grid.centres[list(key)], goal))
-    return out
+        yield order_for_goal(grid.centres[list(key)], goal)
+
+
+def decode(scores: FloatArray, goal: FloatArray, grid: Grid) -> list[FloatArray]:
+    """All of ``candidates``, as a list."""
+    return list(candidates(scores, goal, grid))

@@ -125,9 +125,30 @@ def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> 
     return traj, ver
 
 
+def _polylines_clear(problem: PlanProblem, candidates: list[FloatArray]) -> list[bool]:
+    """Whether each polyline start-waypoints-goal keeps the clearance: a cheap screen before a trajectory is built.
+
+    With ``corner_speed`` 0 the trajectory is exactly this polyline, so a polyline that
+    fails cannot verify; a faster trajectory only cuts its corners by a few centimetres.
+    Screening only ever drops a candidate, it never lets one through unverified. One
+    vectorised distance call serves all ``candidates`` (each (k, 3) [m]).
+    """
+    if problem.envelope.is_empty or not candidates:
+        return [True] * len(candidates)
+    polylines = [np.vstack([problem.start, np.asarray(w, dtype=float).reshape(-1, 3), problem.goal])
+                 for w in candidates]
+    a = np.concatenate([p[:-1] for p in polylines])
+    b = np.concatenate([p[1:] for p in polylines])
+    d = problem.envelope.segment_distance(a, b)
+    ends = np.cumsum([len(p) - 1 for p in polylines])
+    return [bool(seg.min() >= problem.clearance) for seg in np.split(d, ends[:-1])]
+
+
 def realise(problem: PlanProblem, waypoints: FloatArray) -> Realised | None:
     """The shortest verified trajectory through (a pruned, shortened version of) ``waypoints``, or None."""
     wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+    if not _polylines_clear(problem, [wps])[0]:
+        return None
     base = None
     corner = CORNER_SPEEDS[-1]
     for corner in CORNER_SPEEDS:
@@ -143,22 +164,25 @@ def realise(problem: PlanProblem, waypoints: FloatArray) -> Realised | None:
     k = 0
     while k < len(wps) and len(wps) > 0:
         fewer = np.delete(wps, k, axis=0)
-        traj, ver = _check(problem, fewer, corner)
-        if ver.ok:
-            wps, best_traj, best_ver = fewer, traj, ver
-        else:
-            k += 1
+        if _polylines_clear(problem, [fewer])[0]:
+            traj, ver = _check(problem, fewer, corner)
+            if ver.ok:
+                wps, best_traj, best_ver = fewer, traj, ver
+                continue
+        k += 1
     best_len = best_traj.path_length()
     best_wps = wps
-    # Least-squares shortening down the weight ladder while it still verifies.
-    for w in SHORTENING_WEIGHTS if len(wps) else ():
-        q = shorten(problem.start, wps, problem.goal, w)
+    # Least-squares shortening: the lowest weight of the ladder (the shortest path) that verifies.
+    ladder = [shorten(problem.start, wps, problem.goal, w) for w in SHORTENING_WEIGHTS] if len(wps) else []
+    for q, clear in reversed(list(zip(ladder, _polylines_clear(problem, ladder), strict=True))):
+        if not clear:
+            continue
         traj, ver = _check(problem, q, corner)
-        if not ver.ok:
+        if ver.ok:
+            length = traj.path_length()
+            if length < best_len:
+                best_traj, best_ver, best_len, best_wps = traj, ver, length, q
             break
-        length = traj.path_length()
-        if length < best_len:
-            best_traj, best_ver, best_len, best_wps = traj, ver, length, q
     return Realised(best_traj, best_ver, best_wps, best_len, unoptimized)
 
 
