@@ -102,3 +102,19 @@ def test_random_scenarios_are_safe_or_refused():
         assert env.distance(p).min() >= 0.05 - 1e-6
         assert p.min() >= 0.05 - 1e-9 and p.max() <= 0.55 + 1e-9
         assert np.linalg.norm(v, axis=1).max() <= 0.25 * 1.001
+
+
+def test_the_polyline_screen_drops_without_building_and_never_admits(monkeypatch):
+    """A proposal whose polyline crosses the envelope is refused before any trajectory is built."""
+    import service.core.pipeline as pipeline
+
+    built = []
+    real_check = pipeline._check
+    monkeypatch.setattr(pipeline, "_check", lambda *a: built.append(a[1]) or real_check(*a))
+    problem = PlanProblem(PAPER_START, PAPER_GOAL, build_envelope(PAPER_HUMAN))
+    assert pipeline.realise(problem, np.array([[0.3, 0.25, 0.4]])) is None  # through the left wrist
+    assert built == []
+    r = pipeline.realise(problem, np.array([[0.5, 0.1, 0.5]]))
+    assert r is not None and r.verification.ok and len(built) >= 1  # a clear proposal is built and verified
+    p, _, _ = r.trajectory.at_time(np.linspace(0, r.trajectory.duration, 5000))
+    assert problem.envelope.distance(p).min() >= problem.clearance - 1e-9
