@@ -311,9 +311,10 @@ def format_table(rows: list[Metrics]) -> str:
             "mlp success | length / search | onnx [us] |")
     lines = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for m in rows:
-        pr, pm = PAPER_TABLE3.get(m.structure, (float("nan"), float("nan")))
+        paper = PAPER_TABLE3.get(m.structure)
+        pr, pm = (f"{paper[0]:.4f}", f"{paper[1]:.4f}") if paper else ("", "")  # blank: not in the paper
         lines.append(
-            f"| {m.structure} | {m.parameters} | {m.epochs} | {m.r:.4f} | {m.mse:.4f} | {pr:.4f} | {pm:.4f} | "
+            f"| {m.structure} | {m.parameters} | {m.epochs} | {m.r:.4f} | {m.mse:.4f} | {pr} | {pm} | "
             f"{m.hit_rate:.1%} | {m.first_choice_validity:.1%} | {m.mlp_success:.1%} | {m.length_vs_search:.3f} | "
             f"{m.inference_us:.0f} |"
         )

@@ -1,7 +1,7 @@
 """The shipped model on a small held-out file (tests/data/heldout.npz, seed 2026, not in training).
 
 These are regression floors a little under what the shipped model measures on this file
-(R 0.435, MSE 0.0181, cell hit 53 %, first-choice validity 75 %, mlp success 100 %), not the
+(R 0.686, MSE 0.0113, cell hit 71 %, first-choice validity 90 %, mlp success 100 %), not the
 issue's goals (R >= 0.98, MSE <= 0.0025, first-choice >= 95 %), which the shipped model
 does not reach: see models/MODEL_CARD.md.
 """
@@ -23,5 +23,5 @@ def test_shipped_model_metrics_do_not_regress():
     pred = WaypointModel.load(SHIPPED_MODEL).scores(data["inputs"])
     r, mse, hit = regression_metrics(pred, data["targets"])
     first, success, _ = planner_metrics(pred, scenarios(data), [None] * len(pred))
-    assert r >= 0.38 and mse <= 0.020 and hit >= 0.48
-    assert first >= 0.68 and success >= 0.95
+    assert r >= 0.62 and mse <= 0.0135 and hit >= 0.64
+    assert first >= 0.84 and success >= 0.97
