@@ -21,7 +21,8 @@ SPADER = str(Path(sys.executable).parent / "spader")
 def test_shipped_model_loads_and_scores_in_range():
     model = WaypointModel.load(SHIPPED_MODEL)
     out = model.scores(np.zeros((3, 125), np.float32))
-    assert out.shape == (3, 125) and np.all(np.abs(out) <= 1.0)
+    # tanh in float32: a saturated output may round to one ulp above 1 (1 + 1.2e-7)
+    assert out.shape == (3, 125) and np.all(np.abs(out) <= 1.0 + 2 * np.finfo(np.float32).eps)
 
 
 def test_missing_and_corrupt_files_are_clear_errors(tmp_path):
