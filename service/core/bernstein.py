@@ -25,7 +25,7 @@ import numpy as np
 from .envelope import Envelope
 from .geometry import FloatArray
 
-MAX_DEPTH = 24  # halvings of one piece before a bound is given up on (then it stays conservative) [-]
+MAX_DEPTH = 12  # halvings of a piece before a bound is given up on (it stays conservative: a refusal) [-]
 MAX_PIECES = 4096  # open pieces per level before refinement stops (the bound stays conservative) [-]
 PRESPLIT = 3  # halvings of every segment before the clearance bound is first taken (8 sub-pieces) [-]
 
