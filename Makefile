@@ -28,8 +28,10 @@ cell: install
 	$(BIN)/spader cell --scenario fig17 --out out
 
 # The fuzzers in full (the bounded form runs in `make test`), then ten minutes of the cell under load.
+# The gateway fuzzer in full sends 10,000 frames in batches of 20, each batch held 2.3 s (past the
+# gateway's 2 s limit for an unfinished frame): about 20 minutes, hence the longer test timeout.
 soak: install
-	SPADER_FUZZ_EXAMPLES=1000 $(BIN)/python -m pytest -q tests/service/test_openapi_fuzz.py tests/gateway/test_fuzz.py
+	SPADER_FUZZ_EXAMPLES=1000 $(BIN)/python -m pytest -q --timeout 1800 tests/service/test_openapi_fuzz.py tests/gateway/test_fuzz.py
 	$(BIN)/python -m bench.soak --doc docs/benchmarks.md
 
 check-plan: install
