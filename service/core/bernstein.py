@@ -18,12 +18,13 @@ decide the question are halved, so a trajectory far from every limit costs one p
 
 from __future__ import annotations
 
+from functools import cache
 from math import comb
 
 import numpy as np
 
 from .envelope import Envelope
-from .geometry import FloatArray
+from .geometry import FloatArray, point_segment_distance
 
 MAX_DEPTH = 12  # halvings of a piece before a bound is given up on (it stays conservative: a refusal) [-]
 MAX_PIECES = 4096  # open pieces per level before refinement stops (the bound stays conservative) [-]
@@ -40,14 +41,11 @@ def _left_half(n: int) -> FloatArray:
     return np.array([[comb(i, j) / 2.0**i if j <= i else 0.0 for j in range(n + 1)] for i in range(n + 1)])
 
 
-_CACHE: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
-
-
+@cache
 def _matrices(n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-    if n not in _CACHE:
-        left = _left_half(n)
-        _CACHE[n] = (_to_bernstein(n), left, left[::-1, ::-1].copy())  # the right half mirrors the left
-    return _CACHE[n]
+    """Power-to-Bernstein, left-half and right-half matrices of degree ``n`` (the right half mirrors the left)."""
+    left = _left_half(n)
+    return _to_bernstein(n), left, left[::-1, ::-1].copy()
 
 
 def control_points(coeffs: FloatArray, T: FloatArray) -> FloatArray:
@@ -64,6 +62,7 @@ def derivative(ctrl: FloatArray, T: FloatArray) -> FloatArray:
     return np.asarray(n * np.diff(ctrl, axis=1) / np.asarray(T, dtype=float)[:, None, None])
 
 
+@cache
 def _presplit_matrix(n: int, levels: int) -> FloatArray:
     """Stacked de Casteljau matrices (2^levels (n+1), n+1) of the 2^levels equal sub-pieces, in time order."""
     _, left, right = _matrices(n)
@@ -82,25 +81,13 @@ def split(ctrl: FloatArray) -> FloatArray:
 def presplit(ctrl: FloatArray, levels: int = PRESPLIT) -> FloatArray:
     """Every piece cut into 2^levels equal sub-pieces in one product: (m 2^levels, n+1, d), in time order."""
     n = ctrl.shape[1] - 1
-    key = (n, levels)
-    if key not in _PRESPLIT:
-        _PRESPLIT[key] = _presplit_matrix(n, levels)
-    out = np.einsum("ij,mjd->mid", _PRESPLIT[key], ctrl)
+    out = np.einsum("ij,mjd->mid", _presplit_matrix(n, levels), ctrl)
     return np.asarray(out.reshape(len(ctrl) * 2**levels, n + 1, ctrl.shape[2]))
-
-
-_PRESPLIT: dict[tuple[int, int], FloatArray] = {}
 
 
 def hull_radius(ctrl: FloatArray) -> FloatArray:
     """Largest distance [m] of each piece's control points (m, n+1, 3) from its chord: the curve stays within it."""
-    a = ctrl[:, :1, :]
-    ab = ctrl[:, -1:, :] - a
-    ap = ctrl - a
-    ab2 = np.sum(ab * ab, axis=-1)
-    t = np.clip(np.sum(ap * ab, axis=-1) / np.where(ab2 > 1e-24, ab2, 1.0), 0.0, 1.0)
-    diff = ap - t[..., None] * ab
-    return np.asarray(np.sqrt(np.max(np.sum(diff * diff, axis=-1), axis=1)))
+    return np.asarray(point_segment_distance(ctrl, ctrl[:, :1], ctrl[:, -1:]).max(axis=1))
 
 
 def _ends(ctrl: FloatArray) -> FloatArray:
