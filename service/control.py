@@ -445,7 +445,7 @@ class Controller:
         """
         self.separation = self.link_separation()
         t_r, p = self.reaction_time(), self.ssm_params
-        self.ssm_rest = protective_separation(0.0, self.separation, t_r, self.sensing_z, p).total
+        self.ssm_rest = protective_separation(0.0, t_r, self.sensing_z, p).total
         margin = self.settings.ssm_resume_margin
         standing = self.separation >= self.ssm_rest + margin
         c = self.towards_human(direction)
@@ -472,8 +472,8 @@ class Controller:
         # Retreating (commanded and planned motion both away from the human's closest part): the arm's
         # own approach terms S_r, S_s and the tracking band are nil; the stopping time still counts.
         away = self.towards_human(v_cmd_vec) == 0.0 and self.towards_human(v_plan) == 0.0
-        self.ssm = protective_separation(v_r, self.separation, t_r, z_d, p, towards=0.0 if away else 1.0)
-        self.ssm_rest = protective_separation(0.0, self.separation, t_r, z_d, p).total
+        self.ssm = protective_separation(v_r, t_r, z_d, p, towards=0.0 if away else 1.0)
+        self.ssm_rest = protective_separation(0.0, t_r, z_d, p).total
         if self.mode != "moving" or self.traj is None:
             return
         if self.separation < self.ssm_rest:

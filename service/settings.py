@@ -6,7 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from models import SHIPPED_MODEL
@@ -40,8 +40,8 @@ class Settings(BaseSettings):
     max_human_speed: float = Field(default=3.0, gt=0.0, le=20.0)  # faster keypoints are a sensing fault [m/s]
     prediction_horizon: float = Field(default=0.3, ge=0.0, le=2.0)  # human motion predicted this far [s]
     # Speed and separation monitoring (ISO/TS 15066), see service/core/ssm.py.
-    ssm_human_speed: float = Field(default=1.6, gt=0.0, le=5.0)  # approach speed beyond 0.5 m [m/s]
-    ssm_human_speed_near: float = Field(default=2.0, gt=0.0, le=5.0)  # approach speed within 0.5 m [m/s]
+    ssm_human_speed: float = Field(default=1.6, gt=0.0, le=5.0)  # approach speed once S_p exceeds 0.5 m [m/s]
+    ssm_human_speed_near: float = Field(default=2.0, gt=0.0, le=5.0)  # approach speed while S_p is within 0.5 m [m/s]
     ssm_stop_deceleration: float = Field(default=2.0, gt=0.0, le=20.0)  # monitored stop deceleration [m/s^2]
     ssm_intrusion: float = Field(default=DEFAULT_INTRUSION, ge=0.0, le=1.0)  # C [m]
     ssm_robot_uncertainty: float = Field(default=0.005, ge=0.0, le=0.1)  # Z_r [m]
@@ -59,6 +59,13 @@ class Settings(BaseSettings):
         if not 0 <= v <= 65535:
             raise ValueError(f"port {v} is not in 0..65535")
         return v
+
+    @model_validator(mode="after")
+    def _approach_speeds(self) -> Settings:
+        if self.ssm_human_speed > self.ssm_human_speed_near:
+            raise ValueError(f"ssm_human_speed ({self.ssm_human_speed} m/s) must not exceed ssm_human_speed_near "
+                             f"({self.ssm_human_speed_near} m/s): ISO 13855 lowers the speed for the larger distances")
+        return self
 
     @property
     def ssm(self) -> SsmParameters:

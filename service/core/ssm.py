@@ -3,7 +3,10 @@
     S_p = S_h + S_r + S_s + C + Z_d + Z_r
 
 * S_h = v_h (T_r + T_s): the human's motion while the robot reacts and stops. v_h is the
-  ISO 13855 approach speed: 2.0 m/s when the separation is under 0.5 m, 1.6 m/s beyond;
+  ISO 13855 approach speed, chosen by the distance it gives, not by the current separation:
+  S_p with 2.0 m/s; if that exceeds 0.5 m, S_p with 1.6 m/s, but never under 0.5 m (S_h
+  then takes up the difference). S_p is so continuous in the robot's speed: a separation
+  crossing 0.5 m does not make it jump while the arm is at speed;
 * S_r = c v_r T_r: the robot's motion towards the human during the reaction time T_r
   (sensing, control loop and controller scan, measured by the caller). ISO/TS 15066 takes
   the robot's speed in the direction of the operator: c in [0, 1] is the share of the speed
@@ -20,6 +23,7 @@ functions, SI units.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,9 +36,9 @@ DEFAULT_INTRUSION = 0.05  # C [m]
 class SsmParameters:
     """The documented parameters of the separation monitoring."""
 
-    human_speed: float = 1.6  # ISO 13855 approach speed beyond ``near_distance`` [m/s]
-    human_speed_near: float = 2.0  # ISO 13855 approach speed within ``near_distance`` [m/s]
-    near_distance: float = 0.5  # [m]
+    human_speed: float = 1.6  # ISO 13855 approach speed once S_p would exceed ``near_distance`` [m/s]
+    human_speed_near: float = 2.0  # ISO 13855 approach speed while S_p stays within ``near_distance`` [m/s]
+    near_distance: float = 0.5  # ISO 13855's 500 mm: the bound between the two speeds and the floor of S_p [m]
     stop_deceleration: float = 2.0  # a_s: deceleration of the tool in a monitored stop [m/s^2]
     intrusion: float = DEFAULT_INTRUSION  # C [m]
     robot_uncertainty: float = 0.005  # Z_r: joint feedback and link model [m]
@@ -70,17 +74,8 @@ class ProtectiveSeparation:
         return out
 
 
-def approach_speed(separation: float, p: SsmParameters) -> float:
-    """v_h [m/s] for the current separation [m] (ISO 13855)."""
-    return p.human_speed_near if separation < p.near_distance else p.human_speed
-
-
-def protective_separation(robot_speed: float, separation: float, reaction_time: float, sensing_uncertainty: float,
-                          p: SsmParameters, towards: float = 1.0) -> ProtectiveSeparation:
-    """S_p for a robot moving at ``robot_speed`` [m/s], ``towards`` of it at the human, with T_r [s] and Z_d [m]."""
-    v_r = max(float(robot_speed), 0.0)
-    c = min(max(float(towards), 0.0), 1.0)
-    v_h = approach_speed(separation, p)
+def _terms(v_h: float, v_r: float, c: float, reaction_time: float, sensing_uncertainty: float,
+           p: SsmParameters) -> ProtectiveSeparation:
     t_s = v_r / p.stop_deceleration
     return ProtectiveSeparation(
         s_h=v_h * (reaction_time + t_s), s_r=c * v_r * reaction_time, s_s=c * v_r * v_r / (2 * p.stop_deceleration),
@@ -89,16 +84,36 @@ def protective_separation(robot_speed: float, separation: float, reaction_time: 
     )
 
 
+def protective_separation(robot_speed: float, reaction_time: float, sensing_uncertainty: float, p: SsmParameters,
+                          towards: float = 1.0) -> ProtectiveSeparation:
+    """S_p for a robot moving at ``robot_speed`` [m/s], ``towards`` of it at the human, with T_r [s] and Z_d [m].
+
+    The ISO 13855 rule: with ``human_speed_near`` while S_p is at most ``near_distance``,
+    else with ``human_speed`` and at least ``near_distance``.
+    """
+    v_r = max(float(robot_speed), 0.0)
+    c = min(max(float(towards), 0.0), 1.0)
+    near = _terms(p.human_speed_near, v_r, c, reaction_time, sensing_uncertainty, p)
+    if near.total <= p.near_distance:
+        return near
+    far = _terms(p.human_speed, v_r, c, reaction_time, sensing_uncertainty, p)
+    floor = p.near_distance - far.total
+    return far if floor <= 0.0 else dataclasses.replace(far, s_h=far.s_h + floor)
+
+
 def allowed_speed(separation: float, reaction_time: float, sensing_uncertainty: float, p: SsmParameters,
                   towards: float = 1.0) -> float:
     """The largest robot speed [m/s] with S_p <= ``separation`` [m]; 0 when even standing still is too close.
 
-    S_p(v) = c v^2 / (2 a) + (v_h / a + c T_r) v + v_h T_r + C + Z_d + Z_r is increasing in v:
-    the positive root of S_p(v) = separation (c = ``towards``).
+    S_p(v) is continuous and increasing in v, so the set of allowed speeds is [0, v*]. Under
+    ``near_distance`` S_p is the 2.0 m/s distance; from it on, the 1.6 m/s one (or its floor,
+    which only lowers S_p below the separation). Either is the quadratic
+    S_p(v) = c v^2 / (2 a) + (v_h / a + c T_r) v + v_h T_r + C + Z_d + Z_r (c = ``towards``),
+    and v* its positive root.
     """
     if not math.isfinite(separation):
         return math.inf
-    v_h = approach_speed(separation, p)
+    v_h = p.human_speed_near if separation < p.near_distance else p.human_speed
     a = p.stop_deceleration
     slack = separation - (v_h * reaction_time + p.intrusion + sensing_uncertainty + p.robot_uncertainty)
     if slack <= 0.0:

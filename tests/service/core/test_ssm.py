@@ -8,23 +8,22 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from service.core.ssm import SsmParameters, allowed_speed, approach_speed, protective_separation
+from service.core.ssm import SsmParameters, allowed_speed, protective_separation
 
 P = SsmParameters()
 
 
 def test_terms_by_hand() -> None:
-    sp = protective_separation(0.2, 0.3, 0.05, 0.02, P)
+    sp = protective_separation(0.2, 0.05, 0.02, P)
     t_s = 0.2 / 2.0
     assert math.isclose(sp.s_h, 2.0 * (0.05 + t_s))
     assert math.isclose(sp.s_r, 0.2 * 0.05)
     assert math.isclose(sp.s_s, 0.2**2 / 4.0)
     assert math.isclose(sp.total, sp.s_h + sp.s_r + sp.s_s + 0.05 + 0.02 + 0.005)
-    assert protective_separation(0.2, 0.6, 0.05, 0.02, P).human_speed == 1.6  # ISO 13855 beyond 0.5 m
 
 
 def test_at_rest_only_the_human_moves() -> None:
-    sp = protective_separation(0.0, 0.3, 0.05, 0.0, P)
+    sp = protective_separation(0.0, 0.05, 0.0, P)
     assert math.isclose(sp.total, 2.0 * 0.05 + 0.05 + 0.005)
     assert allowed_speed(sp.total - 1e-6, 0.05, 0.0, P) == 0.0
     assert allowed_speed(math.inf, 0.05, 0.0, P) == math.inf
@@ -34,10 +33,10 @@ def test_at_rest_only_the_human_moves() -> None:
 def test_allowed_speed_inverts_sp(separation: float, t_r: float, z_d: float) -> None:
     v = allowed_speed(separation, t_r, z_d, P)
     if v > 0:
-        assert np.isclose(protective_separation(v, separation, t_r, z_d, P).total, separation, atol=1e-9)
-        assert protective_separation(v * 1.01, separation, t_r, z_d, P).total > separation
+        assert np.isclose(protective_separation(v, t_r, z_d, P).total, separation, atol=1e-9)
+        assert protective_separation(v * 1.01, t_r, z_d, P).total > separation
     else:
-        assert protective_separation(0.0, separation, t_r, z_d, P).total >= separation
+        assert protective_separation(0.0, t_r, z_d, P).total >= separation
 
 
 @given(st.floats(0.0, 2.0), st.floats(0.0, 0.3), st.floats(0.0, 1.0))
@@ -45,6 +44,29 @@ def test_speed_away_from_the_human_costs_only_the_stopping_time(separation, t_r,
     v = allowed_speed(separation, t_r, 0.02, P, towards)
     assert v >= allowed_speed(separation, t_r, 0.02, P, 1.0) - 1e-12  # never less than straight at the human
     if 0 < v < math.inf:
-        assert np.isclose(protective_separation(v, separation, t_r, 0.02, P, towards).total, separation, atol=1e-9)
-    sp = protective_separation(0.25, separation, t_r, 0.02, P, 0.0)
-    assert sp.s_r == sp.s_s == 0.0 and sp.s_h == approach_speed(separation, P) * (t_r + 0.25 / 2.0)
+        assert np.isclose(protective_separation(v, t_r, 0.02, P, towards).total, separation, atol=1e-9)
+    sp = protective_separation(0.25, t_r, 0.02, P, 0.0)
+    assert sp.s_r == sp.s_s == 0.0 and sp.s_h >= sp.human_speed * (t_r + 0.25 / 2.0)
+
+
+def test_iso_13855_picks_the_speed_by_the_distance_it_gives() -> None:
+    # 2.0 m/s while that gives at most 0.5 m ...
+    short = protective_separation(0.2, 0.05, 0.02, P)
+    assert short.human_speed == 2.0 and short.total <= 0.5
+    # ... beyond, 1.6 m/s, floored at 0.5 m ...
+    floored = protective_separation(0.2, 0.1, 0.02, P)
+    assert floored.human_speed == 1.6 and math.isclose(floored.total, 0.5)
+    # ... and without the floor when 1.6 m/s itself needs more
+    long = protective_separation(0.2, 0.4, 0.02, P)
+    assert long.human_speed == 1.6 and math.isclose(long.s_h, 1.6 * (0.4 + 0.1)) and long.total > 0.5
+
+
+@given(st.floats(0.0, 0.6), st.floats(0.0, 0.05), st.floats(0.0, 1.0))
+def test_sp_is_continuous_and_increasing_in_the_robot_speed(t_r: float, z_d: float, towards: float) -> None:
+    """No jump where the rule changes speed: a stopping arm's S_p only falls as it slows."""
+    v = np.linspace(0.0, 1.5, 3001)
+    sp = np.array([protective_separation(x, t_r, z_d, P, towards).total for x in v])
+    step = np.diff(sp)
+    assert np.all(step >= -1e-12)
+    bound = (2.0 / 2.0 + towards * t_r + towards * 1.5 / 2.0) * (v[1] - v[0])  # the steepest slope of S_p(v) [m]
+    assert np.all(step <= bound + 1e-12)
