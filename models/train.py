@@ -33,12 +33,15 @@ from service.core.grid import DEFAULT_GRID, GOAL_VALUE, OBSTACLE_VALUE, START_VA
 from service.core.pipeline import PlanProblem, plan, realise
 
 from .dataset import scenarios
+from .waypoint_sets import NAME as SETS_NAME
+from .waypoint_sets import build_sets, label_classes
 
 PAPER_STRUCTURES = ((200,), (150, 50), (150, 70))
 PAPER_TABLE3 = {"200": (0.9405, 0.0038), "150-50": (0.94, 0.0034), "150-70": (0.96, 0.0025)}
 OPSET = 17
 MIN_IMPROVEMENT = 1e-3  # relative drop of validation MSE that resets early stopping [-]
 LEARNING_RATE = 3e-3  # peak of the one-cycle schedule [-]
+SETS_LEARNING_RATE = 3e-2  # the set network's peak (few, shared weights) [-]
 BATCH = 512  # samples per step [-]
 PARITY_TOLERANCE = 1e-5  # largest |onnxruntime - torch| accepted on export [-]
 
@@ -110,38 +113,38 @@ def symmetries(a: np.ndarray, shape: tuple[int, int, int] = DEFAULT_GRID.shape) 
     return np.ascontiguousarray(np.concatenate(out))
 
 
-def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=LEARNING_RATE, batch=BATCH):  # noqa: ANN001, ANN201
-    """Train one structure with early stopping on validation MSE; returns the best model and its epochs.
+def predict(model, x: np.ndarray, chunk: int = 4096) -> np.ndarray:  # noqa: ANN001
+    """The outputs of ``model`` for inputs ``x`` (n, size), in chunks (the set network is wide)."""
+    import torch
 
-    Adam under a one-cycle schedule (warm-up to ``lr``, then cosine decay over ``epochs``).
+    with torch.no_grad():
+        return np.concatenate([model(torch.from_numpy(x[k : k + chunk])).numpy() for k in range(0, len(x), chunk)])
+
+
+def _optimise(model, name: str, n_train: int, batch_loss, x_va, y_va, seed, epochs, patience, lr, batch):  # noqa: ANN001, ANN201
+    """Adam under a one-cycle schedule on ``batch_loss(indices)``, early stopping on validation MSE.
+
+    Returns the number of epochs run; ``model`` is left with its best state.
     """
     import torch
 
-    torch.manual_seed(seed)
-    model = build_mlp(hidden)
-    logits = model[:-1]
-    xt, yt = torch.from_numpy(symmetries(x_tr)), torch.from_numpy((symmetries(y_tr) + 1) / 2)
-    xv, yv = torch.from_numpy(x_va), torch.from_numpy(y_va)
-    steps = epochs * ((len(xt) + batch - 1) // batch)
+    steps = epochs * ((n_train + batch - 1) // batch)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps)
-    bce = torch.nn.BCEWithLogitsLoss()
     gen = torch.Generator().manual_seed(seed)
     best, best_state, since, done = np.inf, None, 0, 0
-    bar = tqdm(range(epochs), desc="train " + "-".join(map(str, hidden)), unit="epoch")
+    bar = tqdm(range(epochs), desc="train " + name, unit="epoch")
     for epoch in bar:
         model.train()
-        order = torch.randperm(len(xt), generator=gen)
-        for k in range(0, len(xt), batch):
-            idx = order[k : k + batch]
+        order = torch.randperm(n_train, generator=gen)
+        for k in range(0, n_train, batch):
             opt.zero_grad()
-            loss = bce(logits(xt[idx]), yt[idx])
+            loss = batch_loss(order[k : k + batch])
             loss.backward()
             opt.step()
             sched.step()
         model.eval()
-        with torch.no_grad():
-            val = float(torch.mean((model(xv) - yv) ** 2))
+        val = float(np.mean((predict(model, x_va) - y_va) ** 2))
         bar.set_postfix(val_mse=f"{val:.5f}")
         done = epoch + 1
         if val < best * (1 - MIN_IMPROVEMENT):
@@ -155,7 +158,42 @@ def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=LEARNING_RATE
     if best_state is not None:
         model.load_state_dict(best_state)
     model.eval()
+    return done
+
+
+def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=LEARNING_RATE, batch=BATCH):  # noqa: ANN001, ANN201
+    """Train one MLP structure on the symmetry-grown split (binary cross-entropy on the logits).
+
+    Returns the best model and its epochs.
+    """
+    import torch
+
+    torch.manual_seed(seed)
+    model = build_mlp(hidden)
+    logits = model[:-1]
+    xt, yt = torch.from_numpy(symmetries(x_tr)), torch.from_numpy((symmetries(y_tr) + 1) / 2)
+    bce = torch.nn.BCEWithLogitsLoss()
+    name = "-".join(map(str, hidden))
+    done = _optimise(model, name, len(xt), lambda idx: bce(logits(xt[idx]), yt[idx]), x_va, y_va, seed, epochs,
+                     patience, lr, batch)
     return model, done
+
+
+def fit_sets(x_tr, classes_tr, x_va, y_va, seed, epochs, patience, lr=SETS_LEARNING_RATE, batch=BATCH):  # noqa: ANN001, ANN201
+    """Train the waypoint-set network (cross-entropy on the label's class); returns it frozen, its epochs, its size.
+
+    No symmetry growth: the network shares its weights across the symmetries already, and
+    the label's tie-breaks are not symmetric.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    torch.manual_seed(seed)
+    model = build_sets()
+    xt, ct = torch.from_numpy(x_tr), torch.from_numpy(classes_tr)
+    done = _optimise(model, SETS_NAME, len(xt), lambda idx: F.cross_entropy(model.logits(xt[idx]), ct[idx]),
+                     x_va, y_va, seed, epochs, patience, lr, batch)
+    return model.frozen(), done, sum(p.numel() for p in model.parameters())
 
 
 def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN001
@@ -174,9 +212,9 @@ def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN00
             dynamic_axes={"grid": {0: "batch"}, "waypoints": {0: "batch"}}, opset_version=OPSET, dynamo=False,
         )
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    ours = sess.run(None, {"grid": x_check.astype(np.float32)})[0]
-    with torch.no_grad():
-        ref = model(torch.from_numpy(x_check.astype(np.float32))).numpy()
+    x_check = x_check.astype(np.float32)
+    ours = np.concatenate([sess.run(None, {"grid": x_check[k : k + 4096]})[0] for k in range(0, len(x_check), 4096)])
+    ref = predict(model, x_check)
     diff = float(np.abs(ours - ref).max())
     if diff > PARITY_TOLERANCE:
         raise RuntimeError(f"ONNX parity check failed: max |onnxruntime - torch| = {diff:.2e} > {PARITY_TOLERANCE}")
@@ -244,7 +282,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", type=Path, default=Path("out/dataset.npz"))
     p.add_argument("--out", type=Path, default=Path("out/train"), help="report and exported models")
     p.add_argument("--hidden", action="append", default=[], help="extra structure, e.g. 150,70 (repeatable)")
-    p.add_argument("--only", action="store_true", help="train only the --hidden structures, not the paper's")
+    p.add_argument("--only", action="store_true", help="only the --hidden (and --sets) structures")
+    p.add_argument("--sets", action="store_true", help="also train the waypoint-set network (models/waypoint_sets.py)")
     p.add_argument("--epochs", type=int, default=150)
     p.add_argument("--patience", type=int, default=15)
     p.add_argument("--seed", type=int, default=0)
@@ -269,17 +308,21 @@ def run(args: argparse.Namespace) -> int:
     structures += [tuple(int(v) for v in h.split(",")) for h in args.hidden]
     rows: list[Metrics] = []
     models = {}
-    for hidden in structures:
-        name = "-".join(map(str, hidden))
-        model, epochs = fit(hidden, x[tr], y[tr], x[va], y[va], args.seed, args.epochs, args.patience)
-        with torch.no_grad():
-            pred = model(torch.from_numpy(x[te])).numpy()
+    trained = [("-".join(map(str, h)), h) for h in structures] + ([(SETS_NAME, None)] if args.sets else [])
+    for name, hidden in trained:
+        if hidden is None:
+            classes = label_classes(data["cells"], data["n_waypoints"])
+            model, epochs, size = fit_sets(x[tr], classes[tr], x[va], y[va], args.seed, args.epochs, args.patience)
+        else:
+            model, epochs = fit(hidden, x[tr], y[tr], x[va], y[va], args.seed, args.epochs, args.patience)
+            size = sum(p.numel() for p in model.parameters())
+        pred = predict(model, x[te])
         r, mse, hit = regression_metrics(pred, y[te])
         first, success, ratio = planner_metrics(pred[: len(scen)], scen, slen)
         path = args.out / f"mlp-{name}.onnx"
         parity = export_onnx(model, path, x[te])
-        rows.append(Metrics(name, sum(p.numel() for p in model.parameters()), epochs, r, mse, hit, first,
-                            success, ratio, onnx_latency_us(path, x[te]), len(scen)))
+        rows.append(Metrics(name, size, epochs, r, mse, hit, first, success, ratio, onnx_latency_us(path, x[te]),
+                            len(scen)))
         models[name] = (path, parity)
     chosen = min(rows, key=lambda m: (m.mse, -m.first_choice_validity))
     report = {

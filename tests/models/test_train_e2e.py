@@ -15,15 +15,18 @@ def test_generate_train_export_load_plan(tmp_path, capsys):
     write(tmp_path / "d.npz", samples, 21, 1.0)
     out = tmp_path / "train"
     ship = tmp_path / "ship" / "waypoints.onnx"
-    code = main(["train", "--data", str(tmp_path / "d.npz"), "--out", str(out), "--hidden", "16,8", "--only",
+    code = main(["train", "--data", str(tmp_path / "d.npz"), "--out", str(out), "--hidden", "16,8", "--sets", "--only",
                  "--epochs", "3", "--eval-limit", "8", "--ship", str(ship)])
     assert code == 0
     report = json.loads((out / "report.json").read_text())
-    assert report["chosen"] == "16-8" and report["seed"] == 0
-    row = report["rows"][0]
-    assert row["epochs"] == 3 and row["evaluated"] == 8
+    assert report["chosen"] in ("16-8", "sets") and report["seed"] == 0
+    assert [row["structure"] for row in report["rows"]] == ["16-8", "sets"]
+    for row in report["rows"]:
+        assert row["epochs"] == 3 and row["evaluated"] == 8
+        assert (out / f"mlp-{row['structure']}.onnx").is_file()
     assert report["onnx_parity_max_abs"] <= 1e-5
-    assert "| 16-8 |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "| 16-8 |" in printed and "| sets |" in printed
     model = WaypointModel.load(ship)
     data = np.load(tmp_path / "d.npz")
     assert model.scores(data["inputs"][:4]).shape == (4, 125)
