@@ -145,45 +145,71 @@ def _polylines_clear(problem: PlanProblem, candidates: list[FloatArray]) -> list
 
 
 def realise(problem: PlanProblem, waypoints: FloatArray) -> Realised | None:
-    """The shortest verified trajectory through (a pruned, shortened version of) ``waypoints``, or None."""
+    """The shortest verified trajectory through (a pruned, shortened version of) ``waypoints``, or None.
+
+    Smooth corners first (``CORNER_SPEEDS``); see ``_realise_at`` for one corner speed.
+    """
     wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
     if not _polylines_clear(problem, [wps])[0]:
         return None
-    base = None
-    corner = CORNER_SPEEDS[-1]
     for corner in CORNER_SPEEDS:
-        traj, ver = _check(problem, wps, corner)
-        if ver.ok:
-            base = (traj, ver)
-            break
-    if base is None:
-        return None
-    best_traj, best_ver = base
-    unoptimized = best_traj.path_length()
-    # Prune: drop each waypoint whose removal still verifies (paper Fig. 15).
+        r = _realise_at(problem, wps, corner)
+        if r is not None:
+            return r
+    return None
+
+
+def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Realised | None:
+    """Prune, then shorten, then verify, at one corner speed; None when nothing through ``proposed`` verifies.
+
+    Prune: drop each waypoint whose removal still verifies (paper Fig. 15). Shorten: the
+    least-squares ladder, whose lowest weight (the shortest path) is tried first; usually
+    it verifies and is the only trajectory checked. Otherwise the unshortened waypoints
+    must verify (else this corner speed fails, as the ladder lies between them and the
+    blocked straight line), and the shortest rung that verifies, if any, is kept.
+    """
+    wps, kept = proposed, None
     k = 0
-    while k < len(wps) and len(wps) > 0:
+    while k < len(wps):
         fewer = np.delete(wps, k, axis=0)
         if _polylines_clear(problem, [fewer])[0]:
             traj, ver = _check(problem, fewer, corner)
             if ver.ok:
-                wps, best_traj, best_ver = fewer, traj, ver
+                wps, kept = fewer, (traj, ver)
                 continue
         k += 1
-    best_len = best_traj.path_length()
-    best_wps = wps
-    # Least-squares shortening: the lowest weight of the ladder (the shortest path) that verifies.
     ladder = [shorten(problem.start, wps, problem.goal, w) for w in SHORTENING_WEIGHTS] if len(wps) else []
-    for q, clear in reversed(list(zip(ladder, _polylines_clear(problem, ladder), strict=True))):
-        if not clear:
-            continue
-        traj, ver = _check(problem, q, corner)
+    rungs = [q for q, clear in zip(ladder, _polylines_clear(problem, ladder), strict=True) if clear][::-1]
+    best = None
+    if rungs:
+        traj, ver = _check(problem, rungs[0], corner)
         if ver.ok:
-            length = traj.path_length()
-            if length < best_len:
-                best_traj, best_ver, best_len, best_wps = traj, ver, length, q
-            break
-    return Realised(best_traj, best_ver, best_wps, best_len, unoptimized)
+            best = (traj, ver, rungs[0])
+    if best is None:
+        if kept is None:
+            kept = _check(problem, wps, corner)
+            if not kept[1].ok:
+                return None
+        best = (*kept, wps)
+        base_length = kept[0].path_length()
+        for q in rungs[1:]:
+            traj, ver = _check(problem, q, corner)
+            if ver.ok:
+                if traj.path_length() < base_length:
+                    best = (traj, ver, q)
+                break
+    traj, ver, final = best
+    length = traj.path_length()
+    # The proposal's own path, unchecked (reported only; pruning and shortening do not lengthen it).
+    unoptimized = length if final is proposed else max(_geometry_length(problem, proposed, corner), length)
+    return Realised(traj, ver, final, length, unoptimized)
+
+
+def _geometry_length(problem: PlanProblem, waypoints: FloatArray, corner: float) -> float:
+    """Path length [m] of the (unchecked) trajectory through ``waypoints``: what pruning and shortening saved."""
+    pts = np.vstack([problem.start, np.asarray(waypoints).reshape(-1, 3), problem.goal])
+    return via_points(pts, problem.max_speed, problem.max_acceleration, corner, problem.start_velocity,
+                      problem.start_acceleration, fit=False).path_length()
 
 
 def _failure(status: PlanStatus, reason: str, timer: _Timer, t_start: float) -> PlanResult:

@@ -238,6 +238,7 @@ def via_points(
     corner_speed: float = 0.6,
     start_velocity: ArrayLike | None = None,
     start_acceleration: ArrayLike | None = None,
+    fit: bool = True,
 ) -> Trajectory:
     """Trajectory through ``points`` (n >= 2, 3) [m] within the speed and acceleration limits, at rest at the goal.
 
@@ -248,6 +249,9 @@ def via_points(
     [m/s] and ``start_acceleration`` [m/s^2] are given: then the trajectory leaves the start
     with exactly that state, which is how a replan continues the motion in progress
     (velocity and acceleration continuous across the switch).
+
+    ``fit=False`` skips the final timing to the limits: from rest the same path, not yet
+    timed; in motion nearly the same. For a cheap path length, never for motion.
     """
     pts = dedupe(points)
     zero = np.zeros(3)
@@ -282,6 +286,8 @@ def via_points(
         ):
             knots.append((knot.p, knot.v, zero))
             durations.append(t)
+    if not fit:
+        return from_knots(knots, durations)
     if moving:
         return fit_from_state(knots, durations, max_speed, max_acceleration)
     return fit_limits(from_knots(knots, durations), max_speed, max_acceleration)
