@@ -95,22 +95,28 @@ def _ends(ctrl: FloatArray) -> FloatArray:
     return np.concatenate([ctrl[:, 0], ctrl[:, -1]])
 
 
-def max_norm(ctrl: FloatArray, rtol: float = 1e-5) -> tuple[float, float]:
+def max_norm(ctrl: FloatArray, rtol: float = 1e-5, threshold: float | None = None) -> tuple[float, float]:
     """``(upper, reached)``: a certified bound on the largest norm over all pieces, and a norm the curve reaches.
 
     ``reached <= max <= upper``, and ``upper <= reached (1 + rtol)`` unless a piece needed
     more than ``MAX_DEPTH`` halvings (then ``upper`` is still a valid, looser bound).
+    With a ``threshold`` it decides ``max <= threshold`` rather than measuring: a piece
+    whose bound is under it is not refined, so ``upper`` is still a valid bound, and at
+    most ``threshold`` whenever the maximum is under it by more than ``rtol``; it stops as
+    soon as the curve reaches over the threshold.
     """
     if len(ctrl) == 0:
         return 0.0, 0.0
+    limit = -np.inf if threshold is None else float(threshold)
     norms = np.sqrt(np.sum(ctrl * ctrl, axis=-1))
     reached = float(max(norms[:, 0].max(), norms[:, -1].max()))
     settled = 0.0
     for _ in range(MAX_DEPTH):
         upper = norms.max(axis=1)
-        open_ = upper > reached * (1.0 + rtol) + 1e-12
+        open_ = (upper > reached * (1.0 + rtol) + 1e-12) & (upper > limit)
         settled = max(settled, float(upper[~open_].max(initial=0.0)))
-        if not open_.any() or 2 * int(open_.sum()) > MAX_PIECES:
+        over = threshold is not None and reached > limit  # decided: the curve itself is over
+        if not open_.any() or 2 * int(open_.sum()) > MAX_PIECES or over:
             return max(settled, float(upper.max())), reached
         ctrl = split(ctrl[open_])
         norms = np.sqrt(np.sum(ctrl * ctrl, axis=-1))

@@ -10,7 +10,9 @@ bound is not yet decisive (``bernstein``). So:
   bound, not a sampled minimum, is what must reach ``clearance``;
 * the tool is inside the box when every control point is (which lets a move start or
   end on a face of the box);
-* the peak speed and acceleration are upper bounds, tight to ``PEAK_RTOL``.
+* the peak speed and acceleration are upper bounds, refined only until they decide the
+  limit: a figure under the limit is a bound, not the peak itself (``Trajectory.peaks``
+  measures that).
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ class Verification:
     reason: str
     min_clearance: float  # a distance to the envelope surface the tool reaches, at most the bound + 1 mm [m]
     clearance_bound: float  # guaranteed distance to the envelope surface over the whole trajectory [m]
-    peak_speed: float  # upper bound [m/s]
-    peak_acceleration: float  # upper bound [m/s^2]
+    peak_speed: float  # upper bound, refined until it decides the limit [m/s]
+    peak_acceleration: float  # upper bound, refined until it decides the limit [m/s^2]
 
 
 def verify(
@@ -59,8 +61,8 @@ def verify(
     if not (np.all(np.isfinite(traj.coeffs)) and np.all(np.isfinite(traj.T)) and np.all(traj.T > 0)):
         return Verification(False, "non-finite trajectory", nan, nan, nan, nan)
     pos, vel, acc = traj.control_points()
-    vpk = bernstein.max_norm(vel, PEAK_RTOL)[0]
-    apk = bernstein.max_norm(acc, PEAK_RTOL)[0]
+    vpk = bernstein.max_norm(vel, PEAK_RTOL, max_speed * (1 + LIMIT_TOLERANCE))[0]
+    apk = bernstein.max_norm(acc, PEAK_RTOL, max_acceleration * (1 + LIMIT_TOLERANCE))[0]
     p0, p1, v0, v1 = pos[0, 0], pos[-1, -1], vel[0, 0], vel[-1, -1]
     checks: list[tuple[bool, str]] = [
         (start is None or bool(np.linalg.norm(p0 - start) <= END_TOLERANCE), "does not start at the start"),

@@ -58,6 +58,21 @@ def test_max_norm_brackets_the_dense_maximum(seed):
     assert upper <= dense * (1 + 1e-4)
 
 
+@given(seeds, st.floats(0.5, 1.5))
+def test_max_norm_with_a_threshold_decides_it(seed, share):
+    coeffs, T = _pieces(seed)
+    _, v = _dense(coeffs, T)
+    dense = float(np.linalg.norm(v, axis=1).max())
+    vel = bernstein.derivative(bernstein.control_points(coeffs, T), T)
+    threshold = share * dense
+    upper, reached = bernstein.max_norm(vel, 1e-5, threshold)
+    assert reached <= dense + 1e-12 and dense <= upper + 1e-12  # still a certified bracket
+    if dense < threshold * (1 - 1e-4):
+        assert upper <= threshold  # decided: under
+    if dense > threshold * (1 + 1e-4):
+        assert upper > threshold  # decided: over
+
+
 @settings(max_examples=60)
 @given(seeds, st.floats(0.0, 0.2))
 def test_clearance_bound_never_exceeds_the_true_distance(seed, threshold):
