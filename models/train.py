@@ -189,6 +189,7 @@ def fit_sets(x_tr, classes_tr, x_va, y_va, seed, epochs, patience, lr=SETS_LEARN
     import torch.nn.functional as F
 
     torch.manual_seed(seed)
+    torch.set_flush_denormal(True)  # the clear probabilities of blocked legs underflow: keep them fast
     model = build_sets()
     xt, ct = torch.from_numpy(x_tr), torch.from_numpy(classes_tr)
     done = _optimise(model, SETS_NAME, len(xt), lambda idx: F.cross_entropy(model.logits(xt[idx]), ct[idx]),

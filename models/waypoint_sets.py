@@ -101,8 +101,9 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
     class Tables(nn.Module):
         """The materialised tables of a set network: what the ONNX graph holds."""
 
-        def __init__(self, block, cost, near, cell, weights, biases, clear):  # noqa: ANN001
+        def __init__(self, block, cost, near, cell, weights, biases, clear, portable=False):  # noqa: ANN001
             super().__init__()
+            self.portable = portable  # elementary operators only: what the ONNX graph is built from
             self.block, self.cost, self.near, self.cell = block, cost, near, cell
             self.weights, self.biases, self.clear = weights, biases, clear
             self.register_buffer("repeat", EXCLUDED * torch.eye(n))
@@ -114,7 +115,11 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
             b = x.shape[0]
             blocked = (o @ self.block).reshape(b, n, n)  # sum of the obstacles' weights on each leg a-w
             z = blocked - self.clear
-            clear = -(torch.relu(z) + torch.log1p(torch.exp(-torch.abs(z))))  # log sigmoid(-z): log P(leg a-w is clear)
+            if self.portable:  # log sigmoid(-z) without log(0): an exported Log(Sigmoid) gives -inf, then 0 * inf
+                clear = -(torch.relu(z) + torch.log1p(torch.exp(-torch.abs(z))))
+            else:
+                clear = F.logsigmoid(-z)  # log P(leg a-w is clear); fused, for training
+
             from_start = torch.einsum("ba,baw->bw", s, clear) - s @ self.cost
             to_goal = torch.einsum("ba,baw->bw", g, clear) - g @ self.cost
             w = self.weights
@@ -166,6 +171,6 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
             with torch.no_grad():
                 t = self.tables()
                 return Tables(*(nn.Parameter(v.detach().clone(), requires_grad=False) for v in (
-                    t.block, t.cost, t.near, t.cell, t.weights, t.biases, t.clear))).eval()
+                    t.block, t.cost, t.near, t.cell, t.weights, t.biases, t.clear)), portable=True).eval()
 
     return WaypointSets()
