@@ -1,4 +1,7 @@
-"""`spader train`: the paper's MLP structures on a data set, a Table-3 report, ONNX export.
+"""`spader train`: the paper's MLP structures (and the waypoint-set network) on a data set, a report, ONNX.
+
+``--sets`` adds ``models.waypoint_sets``, trained by cross-entropy on the label's set,
+without the augmentation below (it shares its weights across the symmetries). The MLPs:
 
 Needs the ``train`` extra (PyTorch). The grid values are read as categories (a first layer
 without weights, see ``build_mlp``), then sigmoid hidden layers as in the paper; the output is

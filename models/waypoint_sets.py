@@ -113,15 +113,16 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
             g = (x == GOAL_VALUE).float()
             o = (x == OBSTACLE_VALUE).float()
             b = x.shape[0]
-            blocked = (o @ self.block).reshape(b, n, n)  # sum of the obstacles' weights on each leg a-w
+            # The sum of the obstacles' weights on each leg a-w, reading only the rows of cells that
+            # are obstacles somewhere in the batch: one request reads a few rows, not the 7.8 MB table.
+            used = torch.nonzero(o.amax(0)).reshape(-1)
+            blocked = (o.index_select(1, used) @ self.block.index_select(0, used)).reshape(b, n, n)
             z = blocked - self.clear
-            if self.portable:  # log sigmoid(-z) without log(0): an exported Log(Sigmoid) gives -inf, then 0 * inf
-                clear = -(torch.relu(z) + torch.log1p(torch.exp(-torch.abs(z))))
-            else:
-                clear = F.logsigmoid(-z)  # log P(leg a-w is clear); fused, for training
-
-            from_start = torch.einsum("ba,baw->bw", s, clear) - s @ self.cost
-            to_goal = torch.einsum("ba,baw->bw", g, clear) - g @ self.cost
+            # log P(leg a-w is clear) = log sigmoid(-z): fused for training; for export without log(0),
+            # since an exported Log(Sigmoid) gives -inf for a hard-blocked leg, then 0 * inf = NaN.
+            clear = -(torch.relu(z) + torch.log1p(torch.exp(-torch.abs(z)))) if self.portable else F.logsigmoid(-z)
+            from_start = torch.matmul(s[:, None, :], clear)[:, 0] - s @ self.cost  # the start's row of legs
+            to_goal = torch.matmul(g[:, None, :], clear)[:, 0] - g @ self.cost
             w = self.weights
             cell = w[0] * o + w[1] * s + w[2] * g + self.cell + o @ self.near
             none = ((from_start * g).sum(1) + self.biases[0])[:, None]

@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("dataset", help="generate the labelled waypoint data set (.npz and its card)")
     _subcommand(d, "models.dataset")
-    t = sub.add_parser("train", help="train the MLP structures, report, export ONNX (needs the train extra)")
+    t = sub.add_parser("train", help="train the MLPs (and --sets, the set network), report, export ONNX (train extra)")
     _subcommand(t, "models.train")
     return parser
 

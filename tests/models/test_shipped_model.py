@@ -1,9 +1,10 @@
 """The shipped model on a small held-out file (tests/data/heldout.npz, seed 2026, not in training).
 
-These are regression floors a little under what the shipped model measures on this file
-(R 0.686, MSE 0.0113, cell hit 71 %, first-choice validity 90 %, mlp success 100 %), not the
-issue's goals (R >= 0.98, MSE <= 0.0025, first-choice >= 95 %), which the shipped model
-does not reach: see models/MODEL_CARD.md.
+These are regression floors a little under what the shipped waypoint-set network measures
+on this file (R 0.968, MSE 0.0014, cell hit 97.3 %, first-choice validity 100 %, mlp
+success 100 %). The issue's goals are MSE <= 0.0025 and first-choice >= 95 %, which hold
+here too, and R >= 0.98, which the network does not reach (0.974 on the 50,000-sample
+test split): see models/MODEL_CARD.md.
 """
 
 from pathlib import Path
@@ -23,5 +24,5 @@ def test_shipped_model_metrics_do_not_regress():
     pred = WaypointModel.load(SHIPPED_MODEL).scores(data["inputs"])
     r, mse, hit = regression_metrics(pred, data["targets"])
     first, success, _ = planner_metrics(pred, scenarios(data), [None] * len(pred))
-    assert r >= 0.62 and mse <= 0.0135 and hit >= 0.64
-    assert first >= 0.84 and success >= 0.97
+    assert r >= 0.95 and mse <= 0.0025 and hit >= 0.95
+    assert first >= 0.95 and success >= 0.98
