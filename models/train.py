@@ -192,11 +192,16 @@ def fit_sets(x_tr, classes_tr, x_va, y_va, seed, epochs, patience, lr=SETS_LEARN
     import torch.nn.functional as F
 
     torch.manual_seed(seed)
-    torch.set_flush_denormal(True)  # the clear probabilities of blocked legs underflow: keep them fast
     model = build_sets()
     xt, ct = torch.from_numpy(x_tr), torch.from_numpy(classes_tr)
-    done = _optimise(model, SETS_NAME, len(xt), lambda idx: F.cross_entropy(model.logits(xt[idx]), ct[idx]),
-                     x_va, y_va, seed, epochs, patience, lr, batch)
+    # The clear probabilities of blocked legs underflow into denormals, which make an epoch
+    # 2.5x slower. Flushing them is process-wide processor state: it is undone afterwards.
+    torch.set_flush_denormal(True)
+    try:
+        done = _optimise(model, SETS_NAME, len(xt), lambda idx: F.cross_entropy(model.logits(xt[idx]), ct[idx]),
+                         x_va, y_va, seed, epochs, patience, lr, batch)
+    finally:
+        torch.set_flush_denormal(False)
     return model.frozen(), done, sum(p.numel() for p in model.parameters())
 
 

@@ -27,6 +27,7 @@ def test_generate_train_export_load_plan(tmp_path, capsys):
     assert report["onnx_parity_max_abs"] <= 1e-5
     printed = capsys.readouterr().out
     assert "| 16-8 |" in printed and "| sets |" in printed
+    assert np.nextafter(np.float64(0.0), 1.0) > 0.0  # denormals are back after training (process-wide state)
     model = WaypointModel.load(ship)
     data = np.load(tmp_path / "d.npz")
     assert model.scores(data["inputs"][:4]).shape == (4, 125)

@@ -21,14 +21,15 @@ def run(text, argv=("plan",)):
 def test_single_request_contract():
     code, (resp,) = run(json.dumps(REQ, indent=2))  # one pretty-printed request
     assert code == 0
-    assert resp["ok"] and resp["planner"] == "search" and resp["status"] == "ok"
+    # the straight path is blocked: the shipped model or the search goes around
+    assert resp["ok"] and resp["planner"] in ("mlp", "search") and resp["status"] == "ok"
     S = np.array(resp["samples"])
     assert S.shape[1] == 10
     np.testing.assert_allclose(np.diff(S[:-1, 0]), 0.004, atol=1e-12)
     assert S[-1, 0] == resp["duration"]
     assert resp["min_clearance"] >= 0.05
     assert resp["path_length"] <= resp["path_length_unoptimized"] + 1e-9
-    assert {"total", "search"} <= set(resp["timings"])
+    assert {"total", resp["planner"]} <= set(resp["timings"])
     # the segments rebuild the samples
     seg = resp["segments"][1]
     t = (seg["t0"] + seg["t1"]) / 2
