@@ -46,6 +46,7 @@ MIN_IMPROVEMENT = 1e-3  # relative drop of validation MSE that resets early stop
 LEARNING_RATE = 3e-3  # peak of the one-cycle schedule [-]
 SETS_LEARNING_RATE = 3e-2  # the set network's peak (few, shared weights) [-]
 BATCH = 512  # samples per step [-]
+PREDICT_CHUNK = 4096  # samples per inference call: the set network's (n, 125, 125) tensors stay small [-]
 PARITY_TOLERANCE = 1e-5  # largest |onnxruntime - torch| accepted on export [-]
 
 
@@ -116,7 +117,7 @@ def symmetries(a: np.ndarray, shape: tuple[int, int, int] = DEFAULT_GRID.shape) 
     return np.ascontiguousarray(np.concatenate(out))
 
 
-def predict(model, x: np.ndarray, chunk: int = 4096) -> np.ndarray:  # noqa: ANN001
+def predict(model, x: np.ndarray, chunk: int = PREDICT_CHUNK) -> np.ndarray:  # noqa: ANN001
     """The outputs of ``model`` for inputs ``x`` (n, size), in chunks (the set network is wide)."""
     import torch
 
@@ -222,7 +223,8 @@ def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN00
         )
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     x_check = x_check.astype(np.float32)
-    ours = np.concatenate([sess.run(None, {"grid": x_check[k : k + 4096]})[0] for k in range(0, len(x_check), 4096)])
+    ours = np.concatenate([sess.run(None, {"grid": x_check[k : k + PREDICT_CHUNK]})[0]
+                           for k in range(0, len(x_check), PREDICT_CHUNK)])
     ref = predict(model, x_check)
     diff = float(np.abs(ours - ref).max())
     if diff > PARITY_TOLERANCE:

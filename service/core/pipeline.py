@@ -110,10 +110,15 @@ class _Timer:
         return now
 
 
+def _polyline(problem: PlanProblem, waypoints: FloatArray) -> FloatArray:
+    """Start, ``waypoints`` (k, 3) and goal [m], in order."""
+    return np.vstack([problem.start, np.asarray(waypoints, dtype=float).reshape(-1, 3), problem.goal])
+
+
 def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> tuple[
     Trajectory, Verification
 ]:
-    pts = np.vstack([problem.start, np.asarray(waypoints).reshape(-1, 3), problem.goal])
+    pts = _polyline(problem, waypoints)
     traj = via_points(
         pts, problem.max_speed, problem.max_acceleration, corner_speed, problem.start_velocity,
         problem.start_acceleration,
@@ -135,8 +140,7 @@ def _polylines_clear(problem: PlanProblem, candidates: list[FloatArray]) -> list
     """
     if problem.envelope.is_empty or not candidates:
         return [True] * len(candidates)
-    polylines = [np.vstack([problem.start, np.asarray(w, dtype=float).reshape(-1, 3), problem.goal])
-                 for w in candidates]
+    polylines = [_polyline(problem, w) for w in candidates]
     a = np.concatenate([p[:-1] for p in polylines])
     b = np.concatenate([p[1:] for p in polylines])
     d = problem.envelope.segment_distance(a, b)
@@ -207,9 +211,8 @@ def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Re
 
 def _geometry_length(problem: PlanProblem, waypoints: FloatArray, corner: float) -> float:
     """Path length [m] of the (unchecked) trajectory through ``waypoints``: what pruning and shortening saved."""
-    pts = np.vstack([problem.start, np.asarray(waypoints).reshape(-1, 3), problem.goal])
-    return via_points(pts, problem.max_speed, problem.max_acceleration, corner, problem.start_velocity,
-                      problem.start_acceleration, fit=False).path_length()
+    return via_points(_polyline(problem, waypoints), problem.max_speed, problem.max_acceleration, corner,
+                      problem.start_velocity, problem.start_acceleration, fit=False).path_length()
 
 
 def _failure(status: PlanStatus, reason: str, timer: _Timer, t_start: float) -> PlanResult:

@@ -46,7 +46,12 @@ def test_symmetric_legs_share_their_weights():
         for r in lattice_symmetries():  # the images about the centre cell stay in the 5x5x5 grid
             a2, w2, c2 = (flat(r @ (ijk[i] - centre) + centre) for i in (a, w, c))
             assert pair[a, w, c] == pair[a2, w2, c2] and single[a, w] == single[a2, w2]
-    assert int(n_pair) < N**3 // 100 and int(n_single) == 35  # (4 offsets per axis up to symmetry)
+    # and only symmetric legs: a leg one cell long is not a leg two cells long, nor a diagonal one
+    o = flat((0, 0, 0))
+    assert len({single[o, flat((1, 0, 0))], single[o, flat((2, 0, 0))], single[o, flat((1, 1, 0))]}) == 3
+    assert pair[o, flat((2, 0, 0)), flat((1, 0, 0))] != pair[o, flat((2, 0, 0)), flat((1, 1, 0))]
+    # 35 leg offsets up to symmetry: the sorted absolute offsets, each 0..4
+    assert int(n_pair) < N**3 // 100 and int(n_single) == 35
 
 
 def test_outputs_are_marginals_of_one_softmax():
