@@ -13,6 +13,7 @@ collinear and point-like segments are handled without a special path.
 from __future__ import annotations
 
 import numpy as np
+from numba import guvectorize
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
@@ -20,38 +21,64 @@ FloatArray = NDArray[np.float64]
 _EPS = 1e-12  # squared length below which a segment is treated as a point [m^2]
 
 
-def _components(*xs: ArrayLike) -> list[FloatArray]:
-    """(..., 3) inputs as component-first views (3, ...) of equal rank, which broadcast against each other.
-
-    Only leading unit axes are added (no copy, no explicit broadcast): the arithmetic
-    broadcasts, which matters for the small batches of the verifier.
-    """
-    arrs = [np.asarray(x, dtype=float) for x in xs]
-    nd = max(a.ndim for a in arrs)
-    out = []
-    for a in arrs:
-        if a.ndim < nd:
-            a = a.reshape((1,) * (nd - a.ndim) + a.shape)
-        out.append(a.transpose((nd - 1, *range(nd - 1))))
-    return out
+# The two kernels are numpy generalised ufuncs compiled by numba: they broadcast over the
+# leading axes like numpy arithmetic (the last axis is the 3 coordinates), and one call on
+# the few segments and capsules of a plan costs a few microseconds, where the same
+# arithmetic as numpy array expressions costs tens (it is dispatch, not arithmetic). They
+# are compiled when this module is first imported, then loaded from numba's cache.
 
 
-def _dot(u: FloatArray, v: FloatArray) -> FloatArray:
-    """Dot product of component-first vectors (3, ...): faster than einsum on (..., 3)."""
-    return np.asarray(u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+@guvectorize(["void(float64[:], float64[:], float64[:], float64[:])"], "(k),(k),(k)->()", cache=True)
+def _point_segment(p, a, b, out):  # type: ignore[no-untyped-def]  # noqa: ANN001
+    ab2 = 0.0
+    apab = 0.0
+    for i in range(p.shape[0]):
+        ab = b[i] - a[i]
+        ab2 += ab * ab
+        apab += (p[i] - a[i]) * ab
+    t = min(max(apab / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
+    d2 = 0.0
+    for i in range(p.shape[0]):
+        diff = (p[i] - a[i]) - t * (b[i] - a[i])
+        d2 += diff * diff
+    out[0] = np.sqrt(d2)
+
+
+@guvectorize(["void(float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:])"],
+             "(k),(k),(k),(k)->(),(),()", cache=True)
+def _closest_points(p1, q1, p2, q2, s_out, t_out, d_out):  # type: ignore[no-untyped-def]  # noqa: ANN001
+    a = e = f = c = b = 0.0
+    for i in range(p1.shape[0]):
+        d1, d2, r = q1[i] - p1[i], q2[i] - p2[i], p1[i] - p2[i]
+        a += d1 * d1
+        e += d2 * d2
+        f += d2 * r
+        c += d1 * r
+        b += d1 * d2
+    if a <= _EPS or e <= _EPS:  # degenerate segments (points)
+        s = 0.0 if a <= _EPS else min(max(-c / a, 0.0), 1.0)
+        t = 0.0 if e <= _EPS else (min(max(f / e, 0.0), 1.0) if a <= _EPS else 0.0)
+    else:
+        # General case: s from the common perpendicular, clamped; parallel segments
+        # (denom ~ 0) take s = 0 and let the t-clamping below pick the closest pair.
+        denom = a * e - b * b
+        s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > _EPS * max(a * e, _EPS) else 0.0
+        t = (b * s + f) / e
+        # t outside [0, 1]: clamp it and recompute s for that end of the second segment.
+        if t < 0.0:
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        elif t > 1.0:
+            s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
+    d2 = 0.0
+    for i in range(p1.shape[0]):
+        diff = (p1[i] - p2[i]) + s * (q1[i] - p1[i]) - t * (q2[i] - p2[i])
+        d2 += diff * diff
+    s_out[0], t_out[0], d_out[0] = s, t, np.sqrt(d2)
 
 
 def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Distance [m] from points ``p`` (..., 3) to segments ``a``-``b`` (..., 3), broadcast."""
-    p, a, b = _components(p, a, b)
-    ab = b - a
-    ap = p - a
-    ab2 = _dot(ab, ab)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.clip(_dot(ap, ab) / ab2, 0.0, 1.0)
-    t = np.where(ab2 > _EPS, t, 0.0)
-    diff = ap - t * ab
-    return np.sqrt(_dot(diff, diff))
+    return np.asarray(_point_segment(p, a, b))
 
 
 def closest_points_segments(
@@ -63,31 +90,8 @@ def closest_points_segments(
     first segment is ``p1 + s (q1 - p1)``, on the second ``p2 + t (q2 - p2)``, with
     ``s, t`` in [0, 1], and ``d`` [m] is their distance.
     """
-    p1, q1, p2, q2 = _components(p1, q1, p2, q2)
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = _dot(d1, d1)
-    e = _dot(d2, d2)
-    f = _dot(d2, r)
-    c = _dot(d1, r)
-    b = _dot(d1, d2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # General case: s from the common perpendicular, clamped; parallel segments
-        # (denom ~ 0) take s = 0 and let the t-clamping below pick the closest pair.
-        denom = a * e - b * b
-        s = np.where(denom > _EPS * np.maximum(a * e, _EPS), np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)
-        t = (b * s + f) / e
-        # t outside [0, 1]: clamp it and recompute s for that end of the second segment.
-        s = np.where(t < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s))
-        t = np.clip(t, 0.0, 1.0)
-        a_pt = a <= _EPS
-        e_pt = e <= _EPS
-        if np.any(a_pt) or np.any(e_pt):  # degenerate segments (points)
-            s = np.where(a_pt, 0.0, np.where(e_pt, np.clip(-c / a, 0.0, 1.0), s))
-            t = np.where(e_pt, 0.0, np.where(a_pt, np.clip(f / e, 0.0, 1.0), t))
-    diff = r + s * d1 - t * d2
-    return np.asarray(s), np.asarray(t), np.sqrt(_dot(diff, diff))
+    s, t, d = _closest_points(p1, q1, p2, q2)
+    return np.asarray(s), np.asarray(t), np.asarray(d)
 
 
 def segment_segment_distance(p1: ArrayLike, q1: ArrayLike, p2: ArrayLike, q2: ArrayLike) -> FloatArray:
