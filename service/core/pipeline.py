@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
+from functools import cached_property, partial
 
 import numpy as np
 
@@ -76,13 +77,22 @@ class PlanResult:
     proposed_waypoints: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))  # [m]
     verification: Verification | None = None
     path_length: float = float("nan")  # [m]
-    path_length_unoptimized: float = float("nan")  # [m]
+    unoptimized_length: Callable[[], float] | None = field(default=None, repr=False)  # see path_length_unoptimized
     timings_us: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         """True when a verified trajectory was found."""
         return self.status == PlanStatus.OK
+
+    @cached_property
+    def path_length_unoptimized(self) -> float:
+        """Path length [m] through the proposed waypoints, before pruning and shortening.
+
+        Reported only, so it is computed when first asked, not while planning: it takes
+        building a trajectory the plan does not use.
+        """
+        return float("nan") if self.unoptimized_length is None else self.unoptimized_length()
 
 
 #: A learned proposer: ranked candidate waypoint sets (each (k, 3) [m]) for a problem.
@@ -97,7 +107,7 @@ class Realised:
     verification: Verification
     waypoints: FloatArray
     path_length: float
-    path_length_unoptimized: float
+    unoptimized_length: Callable[[], float]  # path length [m] of the proposal itself, when asked
 
 
 class _Timer:
@@ -204,15 +214,18 @@ def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Re
                 break
     traj, ver, final = best
     length = traj.path_length()
-    # The proposal's own path, unchecked (reported only; pruning and shortening do not lengthen it).
-    unoptimized = length if final is proposed else max(_geometry_length(problem, proposed, corner), length)
+    unoptimized = partial(float, length) if final is proposed else partial(_geometry_length, problem, proposed, corner,
+                                                                             length)
     return Realised(traj, ver, final, length, unoptimized)
 
 
-def _geometry_length(problem: PlanProblem, waypoints: FloatArray, corner: float) -> float:
-    """Path length [m] of the (unchecked) trajectory through ``waypoints``: what pruning and shortening saved."""
-    return via_points(_polyline(problem, waypoints), problem.max_speed, problem.max_acceleration, corner,
-                      problem.start_velocity, problem.start_acceleration, fit=False).path_length()
+def _geometry_length(problem: PlanProblem, waypoints: FloatArray, corner: float, at_least: float = 0.0) -> float:
+    """Path length [m] of the (unchecked) trajectory through ``waypoints``: what pruning and shortening saved.
+
+    At least ``at_least`` [m], the optimised length: pruning and shortening do not lengthen a path.
+    """
+    return max(at_least, via_points(_polyline(problem, waypoints), problem.max_speed, problem.max_acceleration, corner,
+                                    problem.start_velocity, problem.start_acceleration, fit=False).path_length())
 
 
 def _failure(status: PlanStatus, reason: str, timer: _Timer, t_start: float) -> PlanResult:
@@ -258,7 +271,7 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         timer.add("total", t_start)
         return PlanResult(
             PlanStatus.OK, "ok", planner, r.trajectory, r.waypoints, proposed, r.verification,
-            r.path_length, r.path_length_unoptimized, timer.us,
+            r.path_length, r.unoptimized_length, timer.us,
         )
 
     empty = np.zeros((0, 3))
@@ -337,4 +350,4 @@ def _after_braking(problem: PlanProblem, strategy: str, proposer: WaypointPropos
         return None
     return replace(inner, trajectory=whole, verification=ver, reason="ok (braked to rest first)",
                    waypoints=np.vstack([p_stop, inner.waypoints]),
-                   path_length=whole.path_length(), path_length_unoptimized=inner.path_length_unoptimized)
+                   path_length=whole.path_length(), unoptimized_length=inner.unoptimized_length)
