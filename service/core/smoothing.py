@@ -18,6 +18,8 @@ still verifies, so a waypoint may be left behind where clearance still holds (Fi
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .geometry import FloatArray
@@ -28,9 +30,19 @@ SHORTENING_WEIGHTS = (64.0, 8.0, 2.0, 0.5, 0.125)  # the w ladder tried, from th
 def shorten(start: FloatArray, waypoints: FloatArray, goal: FloatArray, weight: float) -> FloatArray:
     """Waypoints (m, 3) [m] of the constrained least-squares problem above for one ``weight``."""
     w_pts = np.asarray(waypoints, dtype=float).reshape(-1, 3)
-    m = len(w_pts)
-    if m == 0:
+    if len(w_pts) == 0:
         return w_pts
+    knots = np.vstack([np.asarray(start, float), w_pts, np.asarray(goal, float)])
+    return np.asarray(_solution_operator(len(w_pts), float(weight)) @ knots)
+
+
+@lru_cache(maxsize=64)  # the planner uses a few (m, weight); tests use many
+def _solution_operator(m: int, weight: float) -> FloatArray:
+    """The (m, m + 2) matrix from (start, waypoints, goal) to the shortened waypoints, for ``m`` waypoints.
+
+    The KKT system's matrix depends only on ``m`` and ``weight`` and its right-hand side is
+    linear in the points, so its solution is one matrix, solved for once and reused.
+    """
     n = m + 2  # knots including start and goal
     # Least-squares rows H q ~ Y: differences of consecutive knots, then the fidelity rows.
     diff = np.zeros((n - 1, n))
@@ -39,16 +51,20 @@ def shorten(start: FloatArray, waypoints: FloatArray, goal: FloatArray, weight: 
     fid = np.zeros((m, n))
     fid[np.arange(m), np.arange(1, m + 1)] = np.sqrt(weight)
     H = np.vstack([diff, fid])
-    Y = np.vstack([np.zeros((n - 1, 3)), np.sqrt(weight) * w_pts])
     # Equality constraints C q = c: the ends are fixed.
     C = np.zeros((2, n))
     C[0, 0] = 1.0
     C[1, -1] = 1.0
-    c = np.vstack([np.asarray(start, float), np.asarray(goal, float)])
     kkt = np.block([[2 * H.T @ H, C.T], [C, np.zeros((2, 2))]])
-    rhs = np.vstack([2 * H.T @ Y, c])
-    q = np.linalg.solve(kkt, rhs)[:n]
-    return np.asarray(q[1:-1])
+    # Right-hand side [2 H^T Y; c] with Y = [0; sqrt(w) waypoints] and c = [start; goal], as a
+    # matrix on the stacked points (start, waypoints, goal).
+    rhs = np.zeros((n + 2, n))
+    rhs[:n, 1 : m + 1] = 2 * np.sqrt(weight) * fid.T
+    rhs[n, 0] = 1.0
+    rhs[n + 1, n - 1] = 1.0
+    op = np.linalg.solve(kkt, rhs)[1 : n - 1]
+    op.setflags(write=False)
+    return np.asarray(op)
 
 
 def polyline_length(points: FloatArray) -> float:
