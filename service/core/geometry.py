@@ -12,6 +12,8 @@ collinear and point-like segments are handled without a special path.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import guvectorize
 from numpy.typing import ArrayLike, NDArray
@@ -19,6 +21,12 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 _EPS = 1e-12  # squared length below which a segment is treated as a point [m^2]
+
+
+def vector_norm(v: ArrayLike) -> float:
+    """Euclidean norm of one vector (3,): what ``np.linalg.norm`` computes, sqrt(v . v), without its dispatch."""
+    x = np.asarray(v, dtype=float).ravel()
+    return math.sqrt(float(x.dot(x)))
 
 
 # The two kernels are numpy generalised ufuncs compiled by numba: they broadcast over the

@@ -20,7 +20,7 @@ from functools import cached_property, partial
 import numpy as np
 
 from .envelope import DEFAULT_CLEARANCE, Envelope
-from .geometry import FloatArray
+from .geometry import FloatArray, vector_norm
 from .grid import DEFAULT_GRID, Grid
 from .search import search_path
 from .smoothing import SHORTENING_WEIGHTS, shorten
@@ -77,7 +77,7 @@ class PlanResult:
     proposed_waypoints: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))  # [m]
     verification: Verification | None = None
     path_length: float = float("nan")  # [m]
-    unoptimized_length: Callable[[], float] | None = field(default=None, repr=False)  # see path_length_unoptimized
+    unoptimized_length: Callable[[], float] | None = field(default=None, repr=False, compare=False)  # when asked
     timings_us: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -311,7 +311,7 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
 
 
 def _moving(problem: PlanProblem) -> bool:
-    return bool(np.linalg.norm(problem.start_velocity) > 1e-9 or np.linalg.norm(problem.start_acceleration) > 1e-9)
+    return vector_norm(problem.start_velocity) > 1e-9 or vector_norm(problem.start_acceleration) > 1e-9
 
 
 def _after_braking(problem: PlanProblem, strategy: str, proposer: WaypointProposer | None) -> PlanResult | None:
@@ -325,7 +325,7 @@ def _after_braking(problem: PlanProblem, strategy: str, proposer: WaypointPropos
     a0 = np.asarray(problem.start_acceleration, dtype=float)
     zero = np.zeros(3)
     # Velocity cubic in time from (v0, a0) to rest over T: it stops at p0 + v0 T / 2 + a0 T^2 / 12.
-    t_brake = max(RAMP_PEAK_FACTOR * float(np.linalg.norm(v0)) / problem.max_acceleration, 0.05)
+    t_brake = max(RAMP_PEAK_FACTOR * vector_norm(v0) / problem.max_acceleration, 0.05)
     brake = None
     for _ in range(8):
         p_stop = problem.start + 0.5 * v0 * t_brake + a0 * t_brake**2 / 12

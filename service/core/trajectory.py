@@ -18,6 +18,7 @@ waypoints and goal, at rest at both ends, so that the Cartesian speed stays at o
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import bernstein
-from .geometry import FloatArray
+from .geometry import FloatArray, vector_norm
 from .quintic import quintic_coefficients
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
@@ -163,12 +164,12 @@ def _edge_knots(p0, v0, p1, v1, s0, s1, e, length, vmax, amax) -> list[tuple[_Kn
     """Knots after p0 along one edge and the duration of the piece that reaches each."""
     # Cruise speed: as fast as the cap allows while both ramps fit in the edge.
     k = RAMP_PEAK_FACTOR / (2 * amax)  # ramp distance = k * |w^2 - u^2|
-    vc = min(vmax, np.sqrt(max((length / k + s0**2 + s1**2) / 2, 0.0)))
+    vc = min(vmax, math.sqrt(max((length / k + s0**2 + s1**2) / 2, 0.0)))
     vc = max(vc, s0, s1)
     d1 = k * (vc**2 - s0**2)
     d2 = k * (vc**2 - s1**2)
-    t1 = _ramp_time(max(vc - s0, float(np.linalg.norm(vc * e - v0))), amax)
-    t2 = _ramp_time(max(vc - s1, float(np.linalg.norm(vc * e - v1))), amax)
+    t1 = _ramp_time(max(vc - s0, vector_norm(vc * e - v0)), amax)
+    t2 = _ramp_time(max(vc - s1, vector_norm(vc * e - v1)), amax)
     cruise = length - d1 - d2
     out: list[tuple[_Knot, float]] = []
     if cruise > 1e-9 and vc > 1e-9:
@@ -194,13 +195,13 @@ def _corner_speeds(
     dirs = edges / lengths[:, None]
     speeds = [start_speed] + [0.0] * (n - 1)
     for i in range(1, n - 1):
-        cos_turn = float(np.clip(dirs[i - 1] @ dirs[i], -1.0, 1.0))
+        cos_turn = min(max(float(dirs[i - 1] @ dirs[i]), -1.0), 1.0)
         speeds[i] = corner_speed * vmax * max(0.0, (1.0 + cos_turn) / 2.0)
     k = RAMP_PEAK_FACTOR / (2 * amax)
     for i in range(1, n):  # forward: reachable from the previous point
-        speeds[i] = min(speeds[i], float(np.sqrt(speeds[i - 1] ** 2 + lengths[i - 1] / k)))
+        speeds[i] = min(speeds[i], math.sqrt(speeds[i - 1] ** 2 + float(lengths[i - 1]) / k))
     for i in range(n - 2, 0, -1):  # backward: can still slow down for the next point
-        speeds[i] = min(speeds[i], float(np.sqrt(speeds[i + 1] ** 2 + lengths[i] / k)))
+        speeds[i] = min(speeds[i], math.sqrt(speeds[i + 1] ** 2 + float(lengths[i]) / k))
     return speeds
 
 
@@ -209,7 +210,7 @@ def dedupe(points: ArrayLike, tol: float = 1e-9) -> FloatArray:
     pts = np.asarray(points, dtype=float)
     keep = [pts[0]]
     for p in pts[1:]:
-        if np.linalg.norm(p - keep[-1]) > tol:
+        if vector_norm(p - keep[-1]) > tol:
             keep.append(p)
     if len(keep) > 1:
         keep[-1] = pts[-1]
@@ -257,12 +258,12 @@ def via_points(
     zero = np.zeros(3)
     v0 = zero if start_velocity is None else np.asarray(start_velocity, dtype=float)
     a0 = zero if start_acceleration is None else np.asarray(start_acceleration, dtype=float)
-    moving = bool(np.linalg.norm(v0) > 1e-12 or np.linalg.norm(a0) > 1e-12)
+    moving = vector_norm(v0) > 1e-12 or vector_norm(a0) > 1e-12
     if not 0.0 <= corner_speed <= 1.0:
         raise ValueError(f"corner_speed: must be within [0, 1], got {corner_speed}")
-    if np.linalg.norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
+    if vector_norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
         # Start equals goal: one segment that comes to rest there.
-        t = max(STATIONARY_DURATION, _ramp_time(float(np.linalg.norm(v0)), max_acceleration) * 2)
+        t = max(STATIONARY_DURATION, _ramp_time(vector_norm(v0), max_acceleration) * 2)
         ends = [(pts[0], v0, a0), (pts[0], zero, zero)]
         return fit_from_state(ends, [t], max_speed, max_acceleration) if moving else from_knots(ends, [t])
     edges = np.diff(pts, axis=0)
@@ -270,11 +271,11 @@ def via_points(
     dirs = edges / lengths[:, None]
     if not moving:
         max_speed, max_acceleration = HEADROOM * max_speed, HEADROOM * max_acceleration
-    speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed, float(np.linalg.norm(v0)))
+    speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed, vector_norm(v0))
     vel = [v0]
     for i in range(1, len(pts) - 1):
         bis = dirs[i - 1] + dirs[i]
-        nb = float(np.linalg.norm(bis))
+        nb = vector_norm(bis)
         vel.append(speeds[i] * bis / nb if nb > 1e-9 else zero)
     vel.append(zero)
     knots: list[tuple[FloatArray, FloatArray, FloatArray]] = [(pts[0], v0, a0)]

@@ -23,7 +23,7 @@ import numpy as np
 
 from . import bernstein
 from .envelope import Envelope
-from .geometry import FloatArray
+from .geometry import FloatArray, vector_norm
 from .trajectory import PEAK_RTOL, Trajectory
 
 LIMIT_TOLERANCE = 1e-3  # relative slack on the speed and acceleration limits [-]
@@ -65,11 +65,11 @@ def verify(
     apk = bernstein.max_norm(acc, PEAK_RTOL, max_acceleration * (1 + LIMIT_TOLERANCE))[0]
     p0, p1, v0, v1 = pos[0, 0], pos[-1, -1], vel[0, 0], vel[-1, -1]
     checks: list[tuple[bool, str]] = [
-        (start is None or bool(np.linalg.norm(p0 - start) <= END_TOLERANCE), "does not start at the start"),
-        (goal is None or bool(np.linalg.norm(p1 - goal) <= END_TOLERANCE), "does not end at the goal"),
-        (bool(np.linalg.norm(v0 - (np.zeros(3) if start_velocity is None else np.asarray(start_velocity, float)))
-              <= END_TOLERANCE), "does not leave the start with the start velocity"),
-        (bool(np.linalg.norm(v1) <= END_TOLERANCE), "not at rest at the goal"),
+        (start is None or vector_norm(p0 - start) <= END_TOLERANCE, "does not start at the start"),
+        (goal is None or vector_norm(p1 - goal) <= END_TOLERANCE, "does not end at the goal"),
+        (vector_norm(v0 - (np.zeros(3) if start_velocity is None else np.asarray(start_velocity, float)))
+         <= END_TOLERANCE, "does not leave the start with the start velocity"),
+        (vector_norm(v1) <= END_TOLERANCE, "not at rest at the goal"),
         (vpk <= max_speed * (1 + LIMIT_TOLERANCE), f"speed {vpk:.4f} m/s over the limit {max_speed:.4f} m/s"),
         (apk <= max_acceleration * (1 + LIMIT_TOLERANCE),
          f"acceleration {apk:.4f} m/s^2 over the limit {max_acceleration:.4f} m/s^2"),
