@@ -103,10 +103,21 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
 
         def __init__(self, block, cost, near, cell, weights, biases, clear, portable=False):  # noqa: ANN001
             super().__init__()
-            self.portable = portable  # elementary operators only: what the ONNX graph is built from
-            self.block, self.cost, self.near, self.cell = block, cost, near, cell
+            self.portable = portable  # stable operators only, each leg once: what the ONNX graph is built from
+            self.cost, self.near, self.cell = cost, near, cell
             self.weights, self.biases, self.clear = weights, biases, clear
             self.register_buffer("repeat", EXCLUDED * torch.eye(n))
+            if portable:
+                # A leg a-w is the leg w-a (the table is symmetric), so the exported graph keeps the
+                # n (n + 1) / 2 legs a <= w and gathers the full (n, n) after the clear probability:
+                # half the table read per request and half the transcendental functions.
+                a, w = torch.triu_indices(n, n)
+                tri = torch.zeros(n, n, dtype=torch.long)
+                tri[a, w] = torch.arange(len(a))
+                tri[w, a] = torch.arange(len(a))
+                self.register_buffer("legs", tri.reshape(-1))
+                block = nn.Parameter(block[:, a * n + w].detach().clone(), requires_grad=False)
+            self.block = block
 
         def logits(self, x: torch.Tensor) -> torch.Tensor:
             s = (x == START_VALUE).float()
@@ -116,11 +127,15 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
             # The sum of the obstacles' weights on each leg a-w, reading only the rows of cells that
             # are obstacles somewhere in the batch: one request reads a few rows, not the 7.8 MB table.
             used = torch.nonzero(o.amax(0)).reshape(-1)
-            blocked = (o.index_select(1, used) @ self.block.index_select(0, used)).reshape(b, n, n)
-            z = blocked - self.clear
+            z = o.index_select(1, used) @ self.block.index_select(0, used) - self.clear
             # log P(leg a-w is clear) = log sigmoid(-z): fused for training; for export without log(0),
-            # since an exported Log(Sigmoid) gives -inf for a hard-blocked leg, then 0 * inf = NaN.
-            clear = -(torch.relu(z) + torch.log1p(torch.exp(-torch.abs(z)))) if self.portable else F.logsigmoid(-z)
+            # since an exported Log(Sigmoid) gives -inf for a hard-blocked leg, then 0 * inf = NaN
+            # (onnxruntime's Softplus is finite too, but 3x slower than these elementwise operators).
+            if self.portable:
+                clear = -(torch.relu(z) + torch.log1p(torch.exp(-torch.abs(z))))
+                clear = clear.index_select(1, self.legs).reshape(b, n, n)
+            else:
+                clear = F.logsigmoid(-z.reshape(b, n, n))
             from_start = torch.matmul(s[:, None, :], clear)[:, 0] - s @ self.cost  # the start's row of legs
             to_goal = torch.matmul(g[:, None, :], clear)[:, 0] - g @ self.cost
             w = self.weights
