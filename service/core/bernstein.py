@@ -22,6 +22,7 @@ from functools import cache
 from math import comb
 
 import numpy as np
+from numba import njit
 
 from .envelope import Envelope
 from .geometry import FloatArray, point_segment_distance
@@ -105,23 +106,52 @@ def max_norm(ctrl: FloatArray, rtol: float = 1e-5, threshold: float | None = Non
     most ``threshold`` whenever the maximum is under it by more than ``rtol``; it stops as
     soon as the curve reaches over the threshold.
     """
-    if len(ctrl) == 0:
+    c = np.ascontiguousarray(ctrl, dtype=float)
+    if len(c) == 0:
         return 0.0, 0.0
+    _, left, right = _matrices(c.shape[1] - 1)
     limit = -np.inf if threshold is None else float(threshold)
-    norms = np.sqrt(np.sum(ctrl * ctrl, axis=-1))
-    reached = float(max(norms[:, 0].max(), norms[:, -1].max()))
+    upper, reached = _max_norm(c, left, right, float(rtol), limit, threshold is not None, MAX_DEPTH, MAX_PIECES)
+    return float(upper), float(reached)
+
+
+@njit(cache=True)
+def _max_norm(ctrl, left, right, rtol, limit, decide, max_depth, max_pieces):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
+    """The branch and bound of ``max_norm``, compiled: pieces level by level, halving the undecided ones.
+
+    One loop over the pieces per level, where the numpy form took a dozen array
+    operations a level; the verifier calls it for speed and acceleration of every candidate.
+    """
+    m, k, d = ctrl.shape
+    pieces = ctrl
+    norms = np.sqrt(np.sum(pieces * pieces, axis=2))
+    reached = max(norms[:, 0].max(), norms[:, k - 1].max())
     settled = 0.0
-    for _ in range(MAX_DEPTH):
-        upper = norms.max(axis=1)
+    for _ in range(max_depth):
+        upper = np.empty(len(pieces))
+        for p in range(len(pieces)):
+            upper[p] = norms[p].max()
         open_ = (upper > reached * (1.0 + rtol) + 1e-12) & (upper > limit)
-        settled = max(settled, float(upper[~open_].max(initial=0.0)))
-        over = threshold is not None and reached > limit  # decided: the curve itself is over
-        if not open_.any() or 2 * int(open_.sum()) > MAX_PIECES or over:
-            return max(settled, float(upper.max())), reached
-        ctrl = split(ctrl[open_])
-        norms = np.sqrt(np.sum(ctrl * ctrl, axis=-1))
-        reached = max(reached, float(norms[:, -1].max()))
-    return max(settled, float(norms.max())), reached
+        n_open = int(open_.sum())
+        for p in range(len(pieces)):
+            if not open_[p]:
+                settled = max(settled, upper[p])
+        if n_open == 0 or 2 * n_open > max_pieces or (decide and reached > limit):
+            return max(settled, upper.max()), reached
+        halves = np.zeros((2 * n_open, k, d))  # all first halves, then all second halves
+        j = 0
+        for p in range(len(pieces)):
+            if open_[p]:
+                for i in range(k):
+                    for q in range(k):
+                        for e in range(d):
+                            halves[j, i, e] += left[i, q] * pieces[p, q, e]
+                            halves[n_open + j, i, e] += right[i, q] * pieces[p, q, e]
+                j += 1
+        pieces = halves
+        norms = np.sqrt(np.sum(pieces * pieces, axis=2))
+        reached = max(reached, norms[:, k - 1].max())
+    return max(settled, norms.max()), reached
 
 
 def within_box(ctrl: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> bool:
