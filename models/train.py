@@ -48,6 +48,7 @@ SETS_LEARNING_RATE = 3e-2  # the set network's peak (few, shared weights) [-]
 BATCH = 512  # samples per step [-]
 PREDICT_CHUNK = 4096  # samples per inference call: the set network's (n, 125, 125) tensors stay small [-]
 PARITY_TOLERANCE = 1e-5  # largest |onnxruntime - torch| accepted on export [-]
+CALIBRATION_BOUNDS = (0.5, 4.0)  # range searched for the set network's logit scale [-]
 
 
 @dataclass
@@ -65,6 +66,7 @@ class Metrics:
     length_vs_search: float
     inference_us: float
     evaluated: int
+    logit_scale: float = 1.0  # the set network's calibration (1 for the MLPs) [-]
 
 
 def split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -201,9 +203,26 @@ def fit_sets(x_tr, classes_tr, x_va, y_va, seed, epochs, patience, lr=SETS_LEARN
     try:
         done = _optimise(model, SETS_NAME, len(xt), lambda idx: F.cross_entropy(model.logits(xt[idx]), ct[idx]),
                          x_va, y_va, seed, epochs, patience, lr, batch)
+        scale = calibrate(model, x_va, y_va)
     finally:
         torch.set_flush_denormal(False)
-    return model.frozen(), done, sum(p.numel() for p in model.parameters())
+    return model.frozen(scale), done, sum(p.numel() for p in model.parameters())
+
+
+def calibrate(model, x_va: np.ndarray, y_va: np.ndarray) -> float:  # noqa: ANN001
+    """The factor on the set network's logits that minimises the validation MSE of its outputs.
+
+    Cross-entropy training leaves the softmax too soft or too sharp for the squared error
+    the report (and the paper) judges by; one scalar, fitted on the validation split, never
+    on the test split, corrects that. 1 is within the search, so it cannot make it worse.
+    """
+    from scipy.optimize import minimize_scalar
+
+    def val_mse(scale: float) -> float:
+        return float(np.mean((predict(model.frozen(scale), x_va) - y_va) ** 2))
+
+    best = minimize_scalar(val_mse, bounds=CALIBRATION_BOUNDS, method="bounded", options={"xatol": 1e-2})
+    return float(best.x) if best.fun < val_mse(1.0) else 1.0
 
 
 def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN001
@@ -332,8 +351,9 @@ def run(args: argparse.Namespace) -> int:
         first, success, ratio = planner_metrics(pred[: len(scen)], scen, slen)
         path = args.out / f"mlp-{name}.onnx"
         parity = export_onnx(model, path, x[te])
+        torch.save(model.state_dict(), path.with_suffix(".pt"))  # the trained weights, to re-export or study
         rows.append(Metrics(name, size, epochs, r, mse, hit, first, success, ratio, onnx_latency_us(path, x[te]),
-                            len(scen)))
+                            len(scen), float(getattr(model, "scale", 1.0))))
         models[name] = (path, parity)
     chosen = min(rows, key=lambda m: (m.mse, -m.first_choice_validity))
     report = {
@@ -355,7 +375,8 @@ def run(args: argparse.Namespace) -> int:
         args.ship.write_bytes(models[chosen.structure][0].read_bytes())
         args.ship.with_name("train_report.json").write_text(json.dumps(report, indent=2) + "\n")
     print(table)  # noqa: T201 - the command's output
-    print(f"chosen: {chosen.structure}; seed {args.seed}; report in {args.out}")  # noqa: T201
+    print(f"chosen: {chosen.structure}; logit scale {chosen.logit_scale:.3f}; seed {args.seed}; "  # noqa: T201
+          f"report in {args.out}")
     return 0
 
 

@@ -101,8 +101,9 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
     class Tables(nn.Module):
         """The materialised tables of a set network: what the ONNX graph holds."""
 
-        def __init__(self, block, cost, near, cell, weights, biases, clear, portable=False):  # noqa: ANN001
+        def __init__(self, block, cost, near, cell, weights, biases, clear, portable=False, scale=1.0):  # noqa: ANN001
             super().__init__()
+            self.scale = scale  # the logits' calibration factor, fitted after training (``calibrate``) [-]
             self.portable = portable  # stable operators only, each leg once: what the ONNX graph is built from
             self.cost, self.near, self.cell = cost, near, cell
             self.weights, self.biases, self.clear = weights, biases, clear
@@ -147,7 +148,8 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
             return torch.cat([none, one, two.reshape(b, n * n)], 1)
 
         def forward(self, x: torch.Tensor) -> torch.Tensor:
-            p = torch.softmax(self.logits(x), 1)
+            logits = self.logits(x)
+            p = torch.softmax(logits if self.scale == 1.0 else self.scale * logits, 1)
             p2 = p[:, 1 + n :].reshape(-1, n, n)
             return 2.0 * (p[:, 1 : 1 + n] + p2.sum(2) + p2.sum(1)) - 1.0
 
@@ -182,11 +184,15 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
         def forward(self, x: torch.Tensor) -> torch.Tensor:
             return self.tables()(x)
 
-        def frozen(self) -> nn.Module:
-            """The same network with its tables computed once, as constants: for inference and export."""
+        def frozen(self, scale: float = 1.0) -> nn.Module:
+            """The same network with its tables computed once, as constants: for inference and export.
+
+            ``scale`` multiplies the logits before the softmax (a calibration, see ``calibrate``).
+            """
             with torch.no_grad():
                 t = self.tables()
                 return Tables(*(nn.Parameter(v.detach().clone(), requires_grad=False) for v in (
-                    t.block, t.cost, t.near, t.cell, t.weights, t.biases, t.clear)), portable=True).eval()
+                    t.block, t.cost, t.near, t.cell, t.weights, t.biases, t.clear)), portable=True,
+                    scale=float(scale)).eval()
 
     return WaypointSets()

@@ -23,6 +23,8 @@ def test_generate_train_export_load_plan(tmp_path, capsys):
     assert [row["structure"] for row in report["rows"]] == ["16-8", "sets"]
     for row in report["rows"]:
         assert row["epochs"] == 3 and row["evaluated"] == 8
+        assert 0.5 <= row["logit_scale"] <= 4.0 and (row["structure"] == "sets" or row["logit_scale"] == 1.0)
+        assert (out / f"mlp-{row['structure']}.pt").is_file()
         assert (out / f"mlp-{row['structure']}.onnx").is_file()
     assert report["onnx_parity_max_abs"] <= 1e-5
     printed = capsys.readouterr().out

@@ -75,3 +75,24 @@ def test_outputs_are_marginals_of_one_softmax():
     # the outputs sum to 2 E[number of waypoints] - N
     expected = 2 * (p[:, 1 : 1 + N].sum(1) + 2 * pairs.sum((1, 2))) - N
     np.testing.assert_allclose(y.sum(1), expected, atol=1e-3)
+
+
+def test_calibration_finds_the_logit_scale_of_sharper_targets():
+    import torch
+
+    from models.train import CALIBRATION_BOUNDS, calibrate
+
+    torch.manual_seed(1)
+    net = build_sets()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    x = np.load(HELDOUT)["inputs"][:64].astype(np.float32)
+    with torch.no_grad():
+        sharper = net.frozen(2.0)(torch.from_numpy(x)).numpy()
+        plain = net.frozen()(torch.from_numpy(x)).numpy()
+    assert np.abs(sharper - plain).max() > 0.05  # the scale changes the outputs
+    scale = calibrate(net, x, sharper)
+    assert CALIBRATION_BOUNDS[0] <= scale <= CALIBRATION_BOUNDS[1]
+    assert abs(scale - 2.0) < 0.05
+    assert calibrate(net, x, plain) == pytest.approx(1.0, abs=0.05)
