@@ -15,6 +15,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,train]'
+	$(BIN)/python -c "import service.core.bernstein"  # compile the numba kernels into their cache once
 	touch $(STAMP)
 
 test: install

@@ -9,5 +9,5 @@ COPY models ./models
 COPY simulator ./simulator
 RUN pip install --no-cache-dir .
 # Compile the numba distance kernels into their cache now, not at the cell's first start.
-RUN cd / && python -c "import service.core.geometry"
+RUN cd / && python -c "import service.core.bernstein"
 ENTRYPOINT ["spader"]

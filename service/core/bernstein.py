@@ -115,7 +115,8 @@ def max_norm(ctrl: FloatArray, rtol: float = 1e-5, threshold: float | None = Non
     return float(upper), float(reached)
 
 
-@njit(cache=True)
+@njit("UniTuple(float64, 2)(float64[:, :, :], float64[:, :], float64[:, :], float64, float64, boolean, int64, int64)",
+      cache=True)  # typed, so it is compiled (or loaded from numba's cache) at import, not in the first plan
 def _max_norm(ctrl, left, right, rtol, limit, decide, max_depth, max_pieces):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
     """The branch and bound of ``max_norm``, compiled: pieces level by level, halving the undecided ones.
 
