@@ -8,6 +8,6 @@ COPY gateway ./gateway
 COPY models ./models
 COPY simulator ./simulator
 RUN pip install --no-cache-dir .
-# Compile the numba distance kernels into their cache now, not at the cell's first start.
+# Compile the numba kernels (distances, peak bounds) into their cache now, not at the cell's first start.
 RUN cd / && python -c "import service.core.bernstein"
 ENTRYPOINT ["spader"]
