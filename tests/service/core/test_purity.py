@@ -3,7 +3,7 @@ import sys
 
 
 def test_core_imports_no_io_frameworks():
-    """The planning core imports numpy and scipy, never a framework that does I/O."""
+    """The planning core imports numpy, scipy and numba, never a framework that does I/O."""
     code = (
         "import sys, service.core.pipeline, service.core.grid, service.core.search;"
         "bad = {'asyncio', 'fastapi', 'pymodbus', 'pybullet', 'onnxruntime', 'uvicorn', 'pydantic', 'httpx', 'torch'};"
