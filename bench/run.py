@@ -41,7 +41,11 @@ def machine() -> str:
                 break
     except OSError:
         pass
+    import numba
+    import onnxruntime
+
     return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
+            f"numba {numba.__version__}, onnxruntime {onnxruntime.__version__}, "
             f"{platform.system()} {platform.release()}")
 
 
@@ -248,8 +252,8 @@ def write_report(path: Path, planning: dict, distance: dict, threads: dict, n_sc
         "",
         "## Capsule distance kernel against python-fcl",
         "",
-        f"{distance['n']} random capsule pairs in the cell; ours is one vectorised numpy call over the batch "
-        "(best of 5), python-fcl is `fcl.distance` called pair by pair on prebuilt objects.",
+        f"{distance['n']} random capsule pairs in the cell; ours is one broadcasting call (a numba generalised "
+        "ufunc) over the batch (best of 5), python-fcl is `fcl.distance` called pair by pair on prebuilt objects.",
         "",
         "| kernel | total [ms] | pairs/s |",
         "|---|---:|---:|",
