@@ -1,10 +1,10 @@
 """The shipped model on a small held-out file (tests/data/heldout.npz, seed 2026, not in training).
 
 These are regression floors a little under what the shipped waypoint-set network measures
-on this file (R 0.968, MSE 0.0014, cell hit 97.3 %, first-choice validity 100 %, mlp
+on this file (R 0.971, MSE 0.0012, cell hit 97.3 %, first-choice validity 99.3 %, mlp
 success 100 %). The issue's goals are MSE <= 0.0025 and first-choice >= 95 %, which hold
-here too, and R >= 0.98, which the network does not reach (0.974 on the 50,000-sample
-test split): see models/MODEL_CARD.md.
+here too, and R >= 0.98, which the network does not quite reach (0.9796 on the
+50,000-sample test split): see models/MODEL_CARD.md.
 """
 
 from pathlib import Path
