@@ -351,7 +351,7 @@ def run(args: argparse.Namespace) -> int:
         first, success, ratio = planner_metrics(pred[: len(scen)], scen, slen)
         path = args.out / f"mlp-{name}.onnx"
         parity = export_onnx(model, path, x[te])
-        torch.save(model.state_dict(), path.with_suffix(".pt"))  # the trained weights, to re-export or study
+        torch.save(model.state_dict(), path.with_suffix(".pt"))  # the trained tables (the scale is in the report)
         rows.append(Metrics(name, size, epochs, r, mse, hit, first, success, ratio, onnx_latency_us(path, x[te]),
                             len(scen), float(getattr(model, "scale", 1.0))))
         models[name] = (path, parity)

@@ -126,7 +126,7 @@ def build_sets(grid: Grid = DEFAULT_GRID):  # noqa: ANN201 - torch is optional
             o = (x == OBSTACLE_VALUE).float()
             b = x.shape[0]
             # The sum of the obstacles' weights on each leg a-w, reading only the rows of cells that
-            # are obstacles somewhere in the batch: one request reads a few rows, not the 7.8 MB table.
+            # are obstacles somewhere in the batch: one request reads a few rows, not the whole table.
             used = torch.nonzero(o.amax(0)).reshape(-1)
             z = o.index_select(1, used) @ self.block.index_select(0, used) - self.clear
             # log P(leg a-w is clear) = log sigmoid(-z): fused for training; for export without log(0),
