@@ -203,14 +203,15 @@ def fit_sets(x_tr, classes_tr, x_va, y_va, seed, epochs, patience, lr=SETS_LEARN
     try:
         done = _optimise(model, SETS_NAME, len(xt), lambda idx: F.cross_entropy(model.logits(xt[idx]), ct[idx]),
                          x_va, y_va, seed, epochs, patience, lr, batch)
-        scale = calibrate(model, x_va, y_va)
+        frozen = model.frozen()
+        frozen.scale = calibrate(frozen, x_va, y_va)
     finally:
         torch.set_flush_denormal(False)
-    return model.frozen(scale), done, sum(p.numel() for p in model.parameters())
+    return frozen, done, sum(p.numel() for p in model.parameters())
 
 
-def calibrate(model, x_va: np.ndarray, y_va: np.ndarray) -> float:  # noqa: ANN001
-    """The factor on the set network's logits that minimises the validation MSE of its outputs.
+def calibrate(frozen, x_va: np.ndarray, y_va: np.ndarray) -> float:  # noqa: ANN001
+    """The factor on the logits of a frozen set network that minimises the validation MSE of its outputs.
 
     Cross-entropy training leaves the softmax too soft or too sharp for the squared error
     the report (and the paper) judges by; one scalar, fitted on the validation split, never
@@ -219,10 +220,14 @@ def calibrate(model, x_va: np.ndarray, y_va: np.ndarray) -> float:  # noqa: ANN0
     from scipy.optimize import minimize_scalar
 
     def val_mse(scale: float) -> float:
-        return float(np.mean((predict(model.frozen(scale), x_va) - y_va) ** 2))
+        frozen.scale = scale
+        return float(np.mean((predict(frozen, x_va) - y_va) ** 2))
 
-    best = minimize_scalar(val_mse, bounds=CALIBRATION_BOUNDS, method="bounded", options={"xatol": 1e-2})
-    return float(best.x) if best.fun < val_mse(1.0) else 1.0
+    try:
+        best = minimize_scalar(val_mse, bounds=CALIBRATION_BOUNDS, method="bounded", options={"xatol": 1e-2})
+        return float(best.x) if best.fun < val_mse(1.0) else 1.0
+    finally:
+        frozen.scale = 1.0  # the search's last trial is not left behind
 
 
 def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN001

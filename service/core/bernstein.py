@@ -123,7 +123,7 @@ def _max_norm(ctrl, left, right, rtol, limit, decide, max_depth, max_pieces):  #
     One loop over the pieces per level, where the numpy form took a dozen array
     operations a level; the verifier calls it for speed and acceleration of every candidate.
     """
-    m, k, d = ctrl.shape
+    _, k, d = ctrl.shape
     pieces = ctrl
     norms = np.sqrt(np.sum(pieces * pieces, axis=2))
     reached = max(norms[:, 0].max(), norms[:, k - 1].max())

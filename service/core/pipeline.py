@@ -214,12 +214,14 @@ def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Re
                 break
     traj, ver, final = best
     length = traj.path_length()
-    unoptimized = partial(float, length) if final is proposed else partial(_geometry_length, problem, proposed, corner,
-                                                                             length)
+    if final is proposed:
+        unoptimized = partial(float, length)
+    else:
+        unoptimized = partial(_geometry_length, problem, proposed, corner, length)
     return Realised(traj, ver, final, length, unoptimized)
 
 
-def _geometry_length(problem: PlanProblem, waypoints: FloatArray, corner: float, at_least: float = 0.0) -> float:
+def _geometry_length(problem: PlanProblem, waypoints: FloatArray, corner: float, at_least: float) -> float:
     """Path length [m] of the (unchecked) trajectory through ``waypoints``: what pruning and shortening saved.
 
     At least ``at_least`` [m], the optimised length: pruning and shortening do not lengthen a path.

@@ -64,7 +64,7 @@ def _solution_operator(m: int, weight: float) -> FloatArray:
     rhs[n + 1, n - 1] = 1.0
     op = np.linalg.solve(kkt, rhs)[1 : n - 1]
     op.setflags(write=False)
-    return np.asarray(op)
+    return op
 
 
 def polyline_length(points: FloatArray) -> float:

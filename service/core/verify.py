@@ -61,8 +61,9 @@ def verify(
     if not (np.all(np.isfinite(traj.coeffs)) and np.all(np.isfinite(traj.T)) and np.all(traj.T > 0)):
         return Verification(False, "non-finite trajectory", nan, nan, nan, nan)
     pos, vel, acc = traj.control_points()
-    vpk = bernstein.max_norm(vel, PEAK_RTOL, max_speed * (1 + LIMIT_TOLERANCE))[0]
-    apk = bernstein.max_norm(acc, PEAK_RTOL, max_acceleration * (1 + LIMIT_TOLERANCE))[0]
+    v_limit, a_limit = max_speed * (1 + LIMIT_TOLERANCE), max_acceleration * (1 + LIMIT_TOLERANCE)
+    vpk = bernstein.max_norm(vel, PEAK_RTOL, v_limit)[0]
+    apk = bernstein.max_norm(acc, PEAK_RTOL, a_limit)[0]
     p0, p1, v0, v1 = pos[0, 0], pos[-1, -1], vel[0, 0], vel[-1, -1]
     checks: list[tuple[bool, str]] = [
         (start is None or vector_norm(p0 - start) <= END_TOLERANCE, "does not start at the start"),
@@ -70,8 +71,8 @@ def verify(
         (vector_norm(v0 - (np.zeros(3) if start_velocity is None else np.asarray(start_velocity, float)))
          <= END_TOLERANCE, "does not leave the start with the start velocity"),
         (vector_norm(v1) <= END_TOLERANCE, "not at rest at the goal"),
-        (vpk <= max_speed * (1 + LIMIT_TOLERANCE), f"speed {vpk:.4f} m/s over the limit {max_speed:.4f} m/s"),
-        (apk <= max_acceleration * (1 + LIMIT_TOLERANCE),
+        (vpk <= v_limit, f"speed {vpk:.4f} m/s over the limit {max_speed:.4f} m/s"),
+        (apk <= a_limit,
          f"acceleration {apk:.4f} m/s^2 over the limit {max_acceleration:.4f} m/s^2"),
     ]
     for ok, reason in checks:

@@ -54,14 +54,22 @@ def test_symmetric_legs_share_their_weights():
     assert int(n_pair) < N**3 // 100 and int(n_single) == 35
 
 
-def test_outputs_are_marginals_of_one_softmax():
+def _perturbed_sets(seed: int):  # noqa: ANN202 - torch is optional
+    """A set network with its initial weights perturbed at random, so every term matters."""
     import torch
 
-    torch.manual_seed(0)
+    torch.manual_seed(seed)
     net = build_sets()
     with torch.no_grad():
         for p in net.parameters():
             p.add_(0.3 * torch.randn_like(p))
+    return net
+
+
+def test_outputs_are_marginals_of_one_softmax():
+    import torch
+
+    net = _perturbed_sets(0)
     x = torch.from_numpy(np.load(HELDOUT)["inputs"][:32].astype(np.float32))
     with torch.no_grad():
         y = net(x).numpy()
@@ -82,17 +90,13 @@ def test_calibration_finds_the_logit_scale_of_sharper_targets():
 
     from models.train import CALIBRATION_BOUNDS, calibrate
 
-    torch.manual_seed(1)
-    net = build_sets()
-    with torch.no_grad():
-        for p in net.parameters():
-            p.add_(0.3 * torch.randn_like(p))
+    net = _perturbed_sets(1)
     x = np.load(HELDOUT)["inputs"][:64].astype(np.float32)
     with torch.no_grad():
         sharper = net.frozen(2.0)(torch.from_numpy(x)).numpy()
         plain = net.frozen()(torch.from_numpy(x)).numpy()
     assert np.abs(sharper - plain).max() > 0.05  # the scale changes the outputs
-    scale = calibrate(net, x, sharper)
+    scale = calibrate(net.frozen(), x, sharper)
     assert CALIBRATION_BOUNDS[0] <= scale <= CALIBRATION_BOUNDS[1]
     assert abs(scale - 2.0) < 0.05
-    assert calibrate(net, x, plain) == pytest.approx(1.0, abs=0.05)
+    assert calibrate(net.frozen(), x, plain) == pytest.approx(1.0, abs=0.05)
