@@ -3,7 +3,7 @@
 The session is created once (at start-up: in the CLI's ``main``, in the service's lifespan)
 and reused for every request. One intra-op and one inter-op thread: a second intra-op
 thread makes one inference of the shipped waypoint-set network only about 1.15x faster
-(0.35 against 0.40 ms, median of single requests in ``make bench``), but in the cell it
+(median of single requests: docs/benchmarks.md, from ``make bench``), but in the cell it
 would take the core the control tick and the PLC emulator share.
 The model only proposes waypoints; ``service.core.pipeline`` realises and verifies them.
 """
