@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.geometry import FloatArray
-from ..core.kinematics import link_capsules
+from ..core.kinematics import moving_link_capsules
 from ..core.separation import ArmSeparation
 from ..core.ssm import ProtectiveSeparation, SsmParameters, allowed_speed, protective_separation
 from ..core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
@@ -28,7 +28,7 @@ def measured_speed(est: HumanEstimate, joints: FloatArray) -> float | None:
     """The operator's monitored directed speed [m/s]: the fastest keypoint's speed towards the arm at ``joints``.
 
     For each tracked keypoint, the largest component of its velocity along the direction to any
-    of the arm's eight link capsules (ISO/TS 15066 5.5.4.2.3: the directed speed); a keypoint
+    of the arm's moving link capsules (ISO/TS 15066 5.5.4.2.3: the directed speed); a keypoint
     moving away from every link counts 0. The envelope's parts move with their keypoints (the
     hand sphere with its wrist: a hand flexing within it does not change the distance measured to
     it), so this is how fast the measured separation can close. 0 with nobody in the cell; None
@@ -38,7 +38,7 @@ def measured_speed(est: HumanEstimate, joints: FloatArray) -> float | None:
         return 0.0
     if any(name not in est.velocity for name in est.keypoints):
         return None
-    a, b, _ = link_capsules(np.asarray(joints, dtype=float))
+    a, b, _ = moving_link_capsules(np.asarray(joints, dtype=float))
     fastest = 0.0
     for name, x in est.keypoints.items():
         v = est.velocity[name]

@@ -4,7 +4,7 @@
   posture that blends from the one the arm starts in to the one chosen for the move
   (``PostureSchedule``); the PLC emulator solves the same IK for the same tool setpoint and
   posture every scan, so this is what the arm does.
-* Clearance: every link's capsule against the envelope at every sample; between samples a
+* Clearance: every moving link's capsule (not the fixed base) against the envelope at every sample; between samples a
   bound on how far any point of the arm can move (each joint's change times the largest
   distance of the arm beyond it from its axis), halving an interval where the bound does not
   decide, as the tool's verification does with its Bernstein pieces. The bound assumes each
@@ -28,7 +28,7 @@ import numpy as np
 from . import ik
 from .envelope import Envelope
 from .geometry import FloatArray, closest_points_segments
-from .kinematics import N_JOINTS, link_capsules, link_frames
+from .kinematics import N_JOINTS, link_capsules, link_frames, moving_link_capsules
 from .ssm import SsmParameters, allowed_speed
 from .trajectory import Trajectory
 
@@ -102,8 +102,8 @@ class ArmPath:
 
 
 def _separations(q: FloatArray, envelope: Envelope) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Per configuration (n, 7): the least link-to-envelope distance [m], and the closest robot and human points."""
-    a, b, r = link_capsules(q)
+    """Per configuration (n, 7): the least moving link-to-envelope distance [m], the closest robot and human points."""
+    a, b, r = moving_link_capsules(q)
     if envelope.is_empty:
         n = len(q)
         return np.full(n, np.inf), np.zeros((n, 3)), np.zeros((n, 3))

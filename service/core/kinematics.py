@@ -50,6 +50,9 @@ LINK_CAPSULES: tuple[tuple[tuple[float, float, float], tuple[float, float, float
     ((0.000, 0.000, 0.006), (0.001, -0.002, 0.007), 0.054),
 )
 LINK_NAMES = tuple(f"link_{k}" for k in range(len(LINK_CAPSULES)))
+# Link 0 is the base bolted to its pedestal: no joint moves it, so no stop of the arm changes a contact with it
+# (it is fixed equipment, like the bench). The separation that is monitored and planned for is the moving links'.
+FIRST_MOVING_LINK = 1
 
 
 def _rpy(roll: float, pitch: float, yaw: float) -> FloatArray:
@@ -128,3 +131,13 @@ def link_capsules(q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     a = origins + np.einsum("...kij,kj->...ki", rotations, _LOCAL_A)
     b = origins + np.einsum("...kij,kj->...ki", rotations, _LOCAL_B)
     return a, b, LINK_RADII
+
+
+def moving_link_capsules(q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``link_capsules`` of the links a joint moves, 1..7: (..., 7, 3), (..., 7, 3) [m] and (7,) [m].
+
+    Their index k is link ``k + FIRST_MOVING_LINK``.
+    """
+    a, b, r = link_capsules(q)
+    m = FIRST_MOVING_LINK
+    return a[..., m:, :], b[..., m:, :], r[m:]

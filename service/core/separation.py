@@ -2,8 +2,9 @@
 
 Each link of the arm is a capsule (``kinematics.link_capsules``), each part of the human
 envelope a capsule; the separation is the least surface-to-surface distance over every
-pair, with the two closest points and the unit vector from the arm's to the human's. Pure
-functions, SI units.
+pair of a moving link (1..7: the base on its pedestal never moves, ``kinematics.FIRST_MOVING_LINK``)
+and a part, with the two closest points and the unit vector from the arm's to the human's.
+Pure functions, SI units.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from .envelope import Envelope
 from .geometry import FloatArray, closest_points_segments
-from .kinematics import link_capsules
+from .kinematics import FIRST_MOVING_LINK, moving_link_capsules
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,7 +23,7 @@ class ArmSeparation:
     """Least distance [m] between the arm's link capsules and the envelope, and where it is."""
 
     distance: float  # +inf with nobody in the cell; negative when they overlap [m]
-    link: int  # index of the arm's closest link (0 = base .. 7 = flange), -1 with nobody [-]
+    link: int  # index of the arm's closest link (1 .. 7 = flange; the base is not monitored), -1 with nobody [-]
     part: str  # name of the envelope's closest capsule, "" with nobody
     robot_point: FloatArray | None  # on the link's axis [m]
     human_point: FloatArray | None  # on the capsule's axis [m]
@@ -40,8 +41,10 @@ class ArmSeparation:
 NOBODY = ArmSeparation(float("inf"), -1, "", None, None)
 
 
-def capsules_separation(a: FloatArray, b: FloatArray, r: FloatArray, envelope: Envelope) -> ArmSeparation:
-    """Separation between robot capsules ``a``, ``b`` (n, 3), ``r`` (n,) [m] and ``envelope``."""
+def capsules_separation(a: FloatArray, b: FloatArray, r: FloatArray, envelope: Envelope, first_link: int = 0
+                        ) -> ArmSeparation:
+    """Separation between robot capsules ``a``, ``b`` (n, 3), ``r`` (n,) [m] and ``envelope``; capsule k is link
+    ``k + first_link``."""
     if envelope.is_empty:
         return NOBODY
     s, t, d = closest_points_segments(a[:, None, :], b[:, None, :], envelope.a[None, :, :], envelope.b[None, :, :])
@@ -49,12 +52,12 @@ def capsules_separation(a: FloatArray, b: FloatArray, r: FloatArray, envelope: E
     k, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
     robot = a[k] + s[k, j] * (b[k] - a[k])
     human = envelope.a[j] + t[k, j] * (envelope.b[j] - envelope.a[j])
-    return ArmSeparation(float(gap[k, j]), int(k), envelope.names[j], robot, human)
+    return ArmSeparation(float(gap[k, j]), int(k) + first_link, envelope.names[j], robot, human)
 
 
 def arm_separation(q: FloatArray, envelope: Envelope) -> ArmSeparation:
-    """Separation between the arm at joints ``q`` (7,) [rad] and ``envelope``."""
+    """Separation between the moving links of the arm at joints ``q`` (7,) [rad] and ``envelope``."""
     if envelope.is_empty:
         return NOBODY
-    a, b, r = link_capsules(q)
-    return capsules_separation(a, b, r, envelope)
+    a, b, r = moving_link_capsules(q)
+    return capsules_separation(a, b, r, envelope, FIRST_MOVING_LINK)
