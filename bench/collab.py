@@ -139,12 +139,15 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
 
 
 def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
-    """The worst whole-arm planning figures over the runs [ms] (p50, p99 in the planner; p99 overall), and n."""
+    """The worst whole-arm planning figures over the runs [ms] (p50, p99 in the planner and on a CPU; p99 overall),
+    and n."""
     stats = [r.get("plan_ms", {}).get("whole_arm") for r in runs]
     stats = [s for s in stats if s]
     if not stats:
         return None
     return {"p50": max(s["p50"] for s in stats), "p99": max(s["p99"] for s in stats),
+            "cpu_p50": max(s.get("cpu_p50", float("nan")) for s in stats),
+            "cpu_p99": max(s.get("cpu_p99", float("nan")) for s in stats),
             "p99_wall": max(s["p99_wall"] for s in stats), "n": sum(s["n"] for s in stats)}
 
 
@@ -238,9 +241,11 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         f"The operator's fastest keypoint in the files played: {hand:.2f} m/s.",
         "",
         "Whole-arm planning in the cell (`GET /v1/cell` `plan_ms`, worst run of each policy; goal: p99 at most "
-        "10 ms): " + "; ".join(f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner, p99 "
-                               f"{m['p99_wall']:.1f} ms from the job's start to its result ({m['n']:.0f} plans)"
-                               for n, m in plans) + ".",
+        "10 ms; in the planner is its wall clock, preempted by the cell's other processes on 2 cores, on a CPU "
+        "the work itself): " + "; ".join(
+            f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner (on a CPU p50 {m['cpu_p50']:.1f} ms, "
+            f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result "
+            f"({m['n']:.0f} plans)" for n, m in plans) + ".",
         "",
         f"![throughput]({img_rel}/collab_throughput.png)",
         "",

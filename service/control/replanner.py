@@ -74,7 +74,8 @@ class PlanOutcome:
     result: PlanResult | ArmPlan | None
     error: str | None = None
     seconds: float = 0.0  # from the job's start to its result, the worker thread's scheduling included
-    compute: float = 0.0  # in the planner itself (its thread's clock)
+    compute: float = 0.0  # in the planner itself, wall clock (its preemption by other processes included) [s]
+    cpu: float = 0.0  # ... of which its thread ran on a CPU [s]
 
 
 Planner = Callable[[PlanJob], "PlanResult | ArmPlan"]
@@ -133,12 +134,17 @@ def _start_worker(model_path: str | None, niceness: int) -> None:
     _WORKER_PLANNER = auto_planner(model)
 
 
-def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float]:
-    """In the planner process: the job's result and the seconds it took there."""
+def _timed_plan(planner: Planner, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
+    """``job``'s result, the seconds it took (wall clock) and the CPU seconds of them."""
+    t0, c0 = time.perf_counter(), time.thread_time()
+    result = planner(job)
+    return result, time.perf_counter() - t0, time.thread_time() - c0
+
+
+def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
+    """In the planner process: the job's result, the seconds it took there and the CPU seconds of them."""
     assert _WORKER_PLANNER is not None, "the planner process was not started"
-    t0 = time.perf_counter()
-    result = _WORKER_PLANNER(job)
-    return result, time.perf_counter() - t0
+    return _timed_plan(_WORKER_PLANNER, job)
 
 
 class PlannerProcess:
@@ -162,8 +168,8 @@ class PlannerProcess:
         await asyncio.get_running_loop().run_in_executor(self._pool, os.getpid)
         return time.perf_counter() - t0
 
-    async def run(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float]:
-        """``job``'s result and the seconds it took in the planner process."""
+    async def run(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
+        """``job``'s result, the seconds it took in the planner process and the CPU seconds of them."""
         try:
             return await asyncio.get_running_loop().run_in_executor(self._pool, _plan_in_worker, job)
         except BrokenProcessPool:
@@ -206,10 +212,8 @@ class Replanner:
         out, self._done = tuple(self._done), []
         return out
 
-    def _timed(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float]:
-        t0 = time.perf_counter()
-        result = self.planner(job)
-        return result, time.perf_counter() - t0
+    def _timed(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
+        return _timed_plan(self.planner, job)
 
     async def _work(self) -> None:
         while self._queue:
@@ -217,13 +221,13 @@ class Replanner:
             t0 = time.perf_counter()
             try:
                 if self.process is not None:
-                    result, compute = await self.process.run(job)
+                    result, compute, cpu = await self.process.run(job)
                 else:
-                    result, compute = await asyncio.to_thread(self._timed, job)
-                outcome = PlanOutcome(job, result, None, time.perf_counter() - t0, compute)
+                    result, compute, cpu = await asyncio.to_thread(self._timed, job)
+                outcome = PlanOutcome(job, result, None, time.perf_counter() - t0, compute, cpu)
                 if outcome.seconds > SLOW_PLAN:
-                    log.info("slow plan (%s): %.0f ms, %.0f ms of it in the planner", job.context.purpose,
-                             outcome.seconds * 1e3, compute * 1e3)
+                    log.info("slow plan (%s): %.0f ms, %.0f ms of it in the planner, %.0f ms on a CPU",
+                             job.context.purpose, outcome.seconds * 1e3, compute * 1e3, cpu * 1e3)
             except Exception as exc:  # any planner failure is a protective stop, reported
                 log.error("planner raised for %s: %s\n%s", job.context.purpose, exc, traceback.format_exc())
                 outcome = PlanOutcome(job, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)

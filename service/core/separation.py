@@ -43,8 +43,10 @@ NOBODY = ArmSeparation(float("inf"), -1, "", None, None)
 
 def capsules_separation(a: FloatArray, b: FloatArray, r: FloatArray, envelope: Envelope, first_link: int = 0
                         ) -> ArmSeparation:
-    """Separation between robot capsules ``a``, ``b`` (n, 3), ``r`` (n,) [m] and ``envelope``; capsule k is link
-    ``k + first_link``."""
+    """Separation between robot capsules ``a``, ``b`` (n, 3), ``r`` (n,) [m] and ``envelope``.
+
+    Capsule k is link ``k + first_link``.
+    """
     if envelope.is_empty:
         return NOBODY
     s, t, d = closest_points_segments(a[:, None, :], b[:, None, :], envelope.a[None, :, :], envelope.b[None, :, :])
