@@ -21,14 +21,14 @@ Pure functions, SI units.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import ik
 from .envelope import Envelope
 from .geometry import FloatArray, closest_points_segments
-from .kinematics import N_JOINTS, link_capsules, link_frames, moving_link_capsules
+from .kinematics import LINK_CAPSULES, LINK_RADII, N_JOINTS, link_capsules, link_frames, moving_link_capsules
 from .ssm import SsmParameters, allowed_speed
 from .trajectory import Trajectory
 
@@ -38,6 +38,8 @@ SAMPLE_TRAVEL = 0.02  # tool travel between two samples at most (the certificati
 MAX_HALVINGS = 4  # an interval is halved at most this often before its bound stands [-]
 IK_TOLERANCE = 1e-3  # a sample the IK cannot bring within this of the path is unreachable [m]
 CREEP_SPEED = 0.03  # the monitor stops an arm allowed less than this (as ``control.monitor``) [m/s]
+# How far the flange's capsule's axis is from the tool point (the flange frame's origin) at most [m].
+_FLANGE_AXIS_OFFSET = max(float(np.linalg.norm(LINK_CAPSULES[-1][0])), float(np.linalg.norm(LINK_CAPSULES[-1][1])))
 CHOICE_POINTS = 3  # points of the path (and the goal) at which postures are compared [-]
 
 
@@ -90,6 +92,7 @@ class ArmPath:
     bound: float  # least separation over the whole trajectory, certified between the samples [m]
     ik_error: float  # the largest distance of a sample's flange from the path [m]
     schedule: PostureSchedule
+    certified: bool = True  # False: ``bound`` is the samples' least separation only (``predict(certify=False)``)
 
     @property
     def reachable(self) -> bool:
@@ -135,24 +138,36 @@ def _reach(q: FloatArray) -> FloatArray:
     return out
 
 
+def _sample_times(traj: Trajectory) -> FloatArray:
+    """Trajectory times [s] at most ``SAMPLE_TRAVEL`` of tool travel apart, both ends included."""
+    v_max = max(float(np.max(np.linalg.norm(traj.at_time(np.linspace(0, traj.duration, 64))[1], axis=1))), 1e-3)
+    n = max(int(np.ceil(traj.duration * v_max / SAMPLE_TRAVEL)), 1) + 1
+    return np.linspace(0.0, traj.duration, n)
+
+
 def predict(traj: Trajectory, seed: FloatArray, schedule: PostureSchedule, envelope: Envelope,
-            clearance: float = 0.0) -> ArmPath:
+            clearance: float = 0.0, certify: bool = True) -> ArmPath:
     """The arm along ``traj`` from joints ``seed`` [rad], holding ``schedule``; certified against ``clearance`` [m].
 
     ``bound`` is the least separation over the trajectory as far as the bound had to be refined
     to decide ``clearance``: when it is at least ``clearance`` the whole arm keeps it. A sample
-    under ``clearance`` decides at once.
+    under ``clearance`` decides at once. ``certify=False``: the samples only (``bound`` is then
+    their least separation, not a bound between them); ``certified`` finishes the job.
     """
-    v_max = max(float(np.max(np.linalg.norm(traj.at_time(np.linspace(0, traj.duration, 64))[1], axis=1))), 1e-3)
-    n = max(int(np.ceil(traj.duration * v_max / SAMPLE_TRAVEL)), 1) + 1
-    tau = np.linspace(0.0, traj.duration, n)
+    tau = _sample_times(traj)
     p, _, _ = traj.at_time(tau)
     q, err = ik.solve_path(p, seed, schedule.at(tau))
     sep, _, _ = _separations(q, envelope)
-    if envelope.is_empty or float(np.min(sep)) < clearance:
-        return ArmPath(tau, q, sep, float(np.min(sep)), err, schedule)
-    return ArmPath(tau, q, sep, min(float(np.min(sep)), _certify(traj, tau, q, sep, schedule, envelope, clearance)),
-                   err, schedule)
+    path = ArmPath(tau, q, sep, float(np.min(sep)), err, schedule, certified=envelope.is_empty)
+    return certified(path, traj, envelope, clearance) if certify else path
+
+
+def certified(path: ArmPath, traj: Trajectory, envelope: Envelope, clearance: float = 0.0) -> ArmPath:
+    """``path`` (of ``traj``) with its ``bound`` certified between the samples against ``clearance`` [m]."""
+    if path.certified or float(np.min(path.separation)) < clearance:
+        return replace(path, certified=True)
+    bound = _certify(traj, path.tau, path.q, path.separation, path.schedule, envelope, clearance)
+    return replace(path, bound=min(float(np.min(path.separation)), bound), certified=True)
 
 
 def _certify(traj: Trajectory, tau: FloatArray, q: FloatArray, sep: FloatArray, schedule: PostureSchedule,
@@ -227,11 +242,43 @@ def predict_speed(traj: Trajectory, path: ArmPath, envelope: Envelope, reaction_
         if allowed < CREEP_SPEED and v_r[k] > allowed and stops_at is None and k < len(path.tau) - 1:
             stops_at = float(path.tau[k])
         override[k] = 1.0 if v_r[k] <= allowed else allowed / v_r[k]
+    return _prediction(path.tau, override, stops_at)
+
+
+def _prediction(tau: FloatArray, override: FloatArray, stops_at: float | None) -> SpeedPrediction:
+    """The time to the goal at ``override`` (n,) at trajectory times ``tau`` (n,) [s]; inf if it stops."""
     if stops_at is not None:
         return SpeedPrediction(float("inf"), stops_at, float(np.min(override)))
     mean = 0.5 * (override[:-1] + override[1:])
-    duration = float(np.sum(dt / np.maximum(mean, 1e-3)))
+    duration = float(np.sum(np.maximum(np.diff(tau), 1e-9) / np.maximum(mean, 1e-3)))
     return SpeedPrediction(duration, None, float(np.min(override)))
+
+
+def least_duration(traj: Trajectory, envelope: Envelope, reaction_time: float, sensing_z: float,
+                   params: SsmParameters, band: float = 0.0, measured_speed: float | None = None) -> float:
+    """A lower bound of ``predict_speed(traj, ...)``'s duration [s] from the tool alone, without the arm's IK.
+
+    At ``predict``'s samples, the arm's separation is at most the flange's capsule's (the tool's
+    distance to the envelope, less that capsule's radius, plus how far its axis is off the tool
+    point), the speed allowed is at most that separation's with nothing of the motion towards
+    the person, and the override at most that over the tool's own speed: each sample's override
+    is at least as large as the prediction's, so the time is no longer (inf where it stops too).
+    """
+    if envelope.is_empty:
+        return traj.duration
+    tau = _sample_times(traj)
+    p, v, _ = traj.at_time(tau)
+    v_tool = np.linalg.norm(v, axis=1)
+    most = envelope.distance(p) + _FLANGE_AXIS_OFFSET - LINK_RADII[-1]
+    override = np.ones(len(tau))
+    stops_at = None
+    for k in range(len(tau)):
+        allowed = allowed_speed(float(most[k]) - band, reaction_time, sensing_z, params, towards=0.0,
+                                measured_speed=measured_speed)
+        if allowed < CREEP_SPEED and v_tool[k] > allowed and stops_at is None and k < len(tau) - 1:
+            stops_at = float(tau[k])
+        override[k] = 1.0 if v_tool[k] <= allowed else allowed / v_tool[k]
+    return _prediction(tau, override, stops_at).duration
 
 
 def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray, envelope: Envelope) -> FloatArray:

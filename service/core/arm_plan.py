@@ -4,11 +4,14 @@ The tool's planner (``pipeline.plan``: direct, the learned proposals, search) ma
 at the requested clearance and, when that one would be slowed by the separation monitoring,
 the learned proposals others at larger clearances (detours farther from the person; the
 search, slower, is the first candidate's fallback only). Each gets the posture that
-keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted and
-verified (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
+keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
+samples (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
 the monitor's override along it is predicted (``arm.predict_speed``). The candidate that reaches
 the goal soonest wins: a detour that keeps moving beats a short path that stops. If every
-candidate stops somewhere, the one that gets farthest before it does. Nothing unverified wins.
+candidate stops somewhere, the one that gets farthest before it does. A detour that could not
+arrive sooner even at the speed its tool's separation allows (``arm.least_duration``, no IK) is
+not predicted at all. The winner's whole arm is certified between the samples too
+(``arm.certified``); one that fails gives way to the next. Nothing unverified wins.
 """
 
 from __future__ import annotations
@@ -17,7 +20,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .arm import ArmPath, PostureSchedule, SpeedPrediction, choose_posture, predict, predict_speed
+from .arm import (
+    ArmPath,
+    PostureSchedule,
+    SpeedPrediction,
+    certified,
+    choose_posture,
+    least_duration,
+    predict,
+    predict_speed,
+)
 from .envelope import Envelope
 from .geometry import FloatArray
 from .pipeline import PlanProblem, PlanResult, WaypointProposer, plan
@@ -139,8 +151,16 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
             continue  # the same path as a candidate before
         seen.append(key)
         traj = result.trajectory
+        soonest = min((c[0].predicted for c in judged), default=float("inf"))
+        if np.isfinite(soonest) and least_duration(traj, arm.body, arm.reaction_time, arm.sensing_z, arm.params,
+                                                   arm.band, arm.measured_speed) >= soonest:
+            # even as fast as its tool's separation could allow, it arrives no sooner than one already judged
+            rejected.append(Candidate(detour, result.planner, traj.duration, float("inf"), None, float("-inf"),
+                                      "slower at best"))
+            continue
         end = choose_posture(traj, arm.seed, arm.posture, arm.body)
-        path = predict(traj, arm.seed, PostureSchedule(arm.posture, end, traj.duration), arm.body, arm.link_clearance)
+        path = predict(traj, arm.seed, PostureSchedule(arm.posture, end, traj.duration), arm.body, arm.link_clearance,
+                       certify=False)  # only the candidate that wins needs its bound between the samples
         verdict = "" if path.reachable else "unreachable"
         if not verdict and path.bound < arm.link_clearance:
             verdict = f"links too close ({path.bound:.3f} m)"
@@ -153,12 +173,23 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
                                  ""), result, path, speed))
         if speed.stops_at is None and speed.duration <= traj.duration * (1.0 + DETOUR_WORTH):
             break  # the monitor will hardly slow this one: a detour, longer, would not arrive sooner
-    if not judged:
+    judged.sort(key=_progress)
+    ranked: list[Candidate] = []
+    best = None
+    for cand, result, path, speed in judged:  # the fastest whose whole arm certifies between the samples too
+        if best is not None:
+            ranked.append(replace(cand, verdict="slower"))
+            continue
+        assert result.trajectory is not None
+        path = certified(path, result.trajectory, arm.body, arm.link_clearance)
+        if path.bound < arm.link_clearance:
+            rejected.append(replace(cand, link_bound=path.bound, verdict=f"links too close ({path.bound:.3f} m)"))
+            continue
+        best = (replace(cand, link_bound=path.bound, verdict="chosen"), result, path, speed)
+        ranked.append(best[0])
+    if best is None:
         return ArmPlan(first if first is not None and not first.ok else _failed(first), None, None,
                        tuple(rejected))
-    judged.sort(key=_progress)
-    best = judged[0]
-    ranked = [replace(best[0], verdict="chosen")] + [replace(c[0], verdict="slower") for c in judged[1:]]
     return ArmPlan(best[1], best[2], best[3], tuple(ranked + rejected))
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from service.core import ik
-from service.core.arm import HOME_POSTURE, PostureSchedule, choose_posture, predict, predict_speed
+from service.core.arm import HOME_POSTURE, PostureSchedule, choose_posture, least_duration, predict, predict_speed
 from service.core.arm_plan import ArmProblem, plan_arm
 from service.core.envelope import Envelope, build_envelope
 from service.core.geometry import closest_points_segments
@@ -93,6 +93,27 @@ def test_the_speed_prediction_slows_near_the_person_and_not_with_nobody() -> Non
     assert measured.duration < slowed.duration  # a still operator, monitored, lets the arm go faster
 
 
+@pytest.mark.parametrize("measured", [None, 0.0, 0.8])
+def test_the_tool_alone_bounds_the_predicted_time_from_below(measured: float | None) -> None:
+    """``least_duration`` (no IK) is never longer than the whole arm's prediction: a detour it prunes cannot win."""
+    rng = np.random.default_rng(7)
+    finite = 0
+    for _ in range(40):
+        start, goal = rng.uniform(0.1, 0.5, 3), rng.uniform(0.1, 0.5, 3)
+        wrist = rng.uniform([0.0, 0.35, 0.1], [0.6, 0.8, 0.6])
+        env = build_envelope({"head": (0.3, 1.0, 0.65), "left_wrist": tuple(wrist), "right_wrist": (0.05, 0.95, 0.15)},
+                             hand_radius=HAND)
+        traj = _trajectory(start, goal)
+        q0, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
+        end = choose_posture(traj, q0, HOME_POSTURE, env)
+        path = predict(traj, q0, PostureSchedule(HOME_POSTURE, end, traj.duration), env)
+        full = predict_speed(traj, path, env, 0.035, 0.02, SsmParameters(), 0.024, measured).duration
+        bound = least_duration(traj, env, 0.035, 0.02, SsmParameters(), 0.024, measured)
+        assert traj.duration - 1e-9 <= bound <= full + 1e-9
+        finite += np.isfinite(bound) and bound > traj.duration * 1.05
+    assert finite >= 5  # the bound is not just the trajectory's own duration
+
+
 def test_a_detour_that_keeps_moving_beats_a_short_path_that_is_slowed() -> None:
     """A hand 0.35 m beside the middle of a straight move, the operator standing still and monitored."""
     start, goal = np.array([0.1, 0.25, 0.3]), np.array([0.5, 0.25, 0.3])
@@ -124,7 +145,7 @@ def test_every_link_of_the_chosen_plan_keeps_the_link_clearance() -> None:
                                      link_clearance=0.02))
         if not result.ok:
             continue
-        assert result.path is not None and result.path.bound >= 0.02
+        assert result.path is not None and result.path.certified and result.path.bound >= 0.02
         traj = result.trajectory
         tau = np.linspace(0, traj.duration, 200)
         q, err = ik.solve_path(traj.at_time(tau)[0], seed, result.path.schedule.at(tau))
