@@ -28,7 +28,15 @@ import numpy as np
 from . import ik
 from .envelope import Envelope
 from .geometry import FloatArray, closest_points_segments
-from .kinematics import LINK_CAPSULES, LINK_RADII, N_JOINTS, link_capsules, link_frames, moving_link_capsules
+from .kinematics import (
+    LINK_CAPSULES,
+    LINK_RADII,
+    N_JOINTS,
+    link_capsules,
+    link_frames,
+    moving_link_capsules,
+    tool_position,
+)
 from .ssm import SsmParameters, allowed_speed
 from .trajectory import Trajectory
 
@@ -293,15 +301,21 @@ def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray
         return HOME_POSTURE.copy()
     tau = np.linspace(0.0, traj.duration, CHOICE_POINTS + 1)[1:]
     p, _, _ = traj.at_time(tau)
+    ends = np.tile(HOME_POSTURE, (len(ELBOW_SWIVELS), 1))
+    ends[:, 2] += sorted(ELBOW_SWIVELS, key=abs)  # the plain posture first: ties keep it
+    start = np.asarray(start_posture, float)
+    postures = np.stack([PostureSchedule(start, end, traj.duration).at(tau) for end in ends])  # (m, n, 7)
+    # every posture's path at once, point by point, each point seeded from that posture's point before
+    q = np.empty((len(ends), len(tau), N_JOINTS))
+    joints = np.tile(np.asarray(seed, float), (len(ends), 1))
+    for k in range(len(tau)):
+        joints = ik.solve_many(np.tile(p[k], (len(ends), 1)), joints, postures[:, k])[0]
+        q[:, k] = joints
+    flat = q.reshape(-1, N_JOINTS)
+    err = np.linalg.norm(tool_position(flat).reshape(q.shape[0], -1, 3) - p[None], axis=2).max(axis=1)
+    sep = _separations(flat, envelope)[0].reshape(q.shape[0], -1).min(axis=1)
     best, best_sep = HOME_POSTURE.copy(), -np.inf
-    for swivel in sorted(ELBOW_SWIVELS, key=abs):  # the plain posture first: ties keep it
-        end = HOME_POSTURE.copy()
-        end[2] += swivel
-        schedule = PostureSchedule(np.asarray(start_posture, float), end, traj.duration)
-        q, err = ik.solve_path(p, seed, schedule.at(tau))
-        if err > IK_TOLERANCE:
-            continue
-        sep = float(np.min(_separations(q, envelope)[0]))
-        if sep > best_sep + 1e-3:
-            best, best_sep = end, sep
+    for end, e, d in zip(ends, err, sep, strict=True):
+        if e <= IK_TOLERANCE and d > best_sep + 1e-3:
+            best, best_sep = end, float(d)
     return best
