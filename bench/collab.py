@@ -139,8 +139,7 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
 
 
 def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
-    """The worst whole-arm planning figures over the runs [ms] (p50, p99 in the planner and on a CPU; p99 overall),
-    and n."""
+    """The worst whole-arm planning figures over the runs [ms]: p50, p99 in the planner and on a CPU, p99 overall, n."""
     stats = [r.get("plan_ms", {}).get("whole_arm") for r in runs]
     stats = [s for s in stats if s]
     if not stats:

@@ -4,10 +4,10 @@
   posture that blends from the one the arm starts in to the one chosen for the move
   (``PostureSchedule``); the PLC emulator solves the same IK for the same tool setpoint and
   posture every scan, so this is what the arm does.
-* Clearance: every moving link's capsule (not the fixed base) against the envelope at every sample; between samples a
-  bound on how far any point of the arm can move (each joint's change times the largest
-  distance of the arm beyond it from its axis), halving an interval where the bound does not
-  decide, as the tool's verification does with its Bernstein pieces. The bound assumes each
+* Clearance: every moving link's capsule (not the fixed base) against the envelope at every
+  sample; between samples a bound on how far any point of the arm can move (each joint's
+  change times the largest distance of the arm beyond it from its axis), halving an interval
+  where the bound does not decide, as the tool's verification does with its Bernstein pieces. The bound assumes each
   joint moves monotonically across the smallest interval (1 cm of tool travel or less).
 * Speed: the speed the separation monitoring will allow at each sample (``ssm.allowed_speed``
   for the predicted separation, in the direction the arm's closest point moves), and so the
@@ -242,19 +242,25 @@ def predict_speed(traj: Trajectory, path: ArmPath, envelope: Envelope, reaction_
     speed_pt = np.linalg.norm(v_pt, axis=1)
     towards = np.clip(np.sum(v_pt * u, axis=1) / np.maximum(speed_pt, 1e-9), 0.0, 1.0)
     v_r = np.maximum(v_tool, speed_pt)
-    override = np.ones(len(path.tau))
+    return _prediction(path.tau, path.separation - band, towards, v_r, reaction_time, sensing_z, params,
+                       measured_speed)
+
+
+def _prediction(tau: FloatArray, separation: FloatArray, towards: FloatArray, v_r: FloatArray, reaction_time: float,
+                sensing_z: float, params: SsmParameters, measured_speed: float | None) -> SpeedPrediction:
+    """The monitor's override and the time to the goal at trajectory times ``tau`` (n,) [s]; inf if it stops.
+
+    At each sample the speed allowed for ``separation`` [m] with ``towards`` [-] of the motion at the
+    person, and the override = allowed / ``v_r`` [m/s], capped at 1.
+    """
+    override = np.ones(len(tau))
     stops_at = None
-    for k in range(len(path.tau)):
-        allowed = allowed_speed(float(path.separation[k]) - band, reaction_time, sensing_z, params,
-                                towards=float(towards[k]), measured_speed=measured_speed)
-        if allowed < CREEP_SPEED and v_r[k] > allowed and stops_at is None and k < len(path.tau) - 1:
-            stops_at = float(path.tau[k])
+    for k in range(len(tau)):
+        allowed = allowed_speed(float(separation[k]), reaction_time, sensing_z, params, towards=float(towards[k]),
+                                measured_speed=measured_speed)
+        if allowed < CREEP_SPEED and v_r[k] > allowed and stops_at is None and k < len(tau) - 1:
+            stops_at = float(tau[k])
         override[k] = 1.0 if v_r[k] <= allowed else allowed / v_r[k]
-    return _prediction(path.tau, override, stops_at)
-
-
-def _prediction(tau: FloatArray, override: FloatArray, stops_at: float | None) -> SpeedPrediction:
-    """The time to the goal at ``override`` (n,) at trajectory times ``tau`` (n,) [s]; inf if it stops."""
     if stops_at is not None:
         return SpeedPrediction(float("inf"), stops_at, float(np.min(override)))
     mean = 0.5 * (override[:-1] + override[1:])
@@ -278,15 +284,8 @@ def least_duration(traj: Trajectory, envelope: Envelope, reaction_time: float, s
     p, v, _ = traj.at_time(tau)
     v_tool = np.linalg.norm(v, axis=1)
     most = envelope.distance(p) + _FLANGE_AXIS_OFFSET - LINK_RADII[-1]
-    override = np.ones(len(tau))
-    stops_at = None
-    for k in range(len(tau)):
-        allowed = allowed_speed(float(most[k]) - band, reaction_time, sensing_z, params, towards=0.0,
-                                measured_speed=measured_speed)
-        if allowed < CREEP_SPEED and v_tool[k] > allowed and stops_at is None and k < len(tau) - 1:
-            stops_at = float(tau[k])
-        override[k] = 1.0 if v_tool[k] <= allowed else allowed / v_tool[k]
-    return _prediction(tau, override, stops_at).duration
+    return _prediction(tau, most - band, np.zeros(len(tau)), v_tool, reaction_time, sensing_z, params,
+                       measured_speed).duration
 
 
 def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray, envelope: Envelope) -> FloatArray:
