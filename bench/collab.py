@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench import waiting
 from bench.doc import write_between
 from simulator.cell import CellRun, run_cell
 from simulator.record import in_motion, true_separation
@@ -72,6 +73,8 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
         report = run_cell(run, where)
         report["operator_peak_speed_mps"] = _peak_speed(where / "operator.jsonl")
         report["timeline"] = _timeline(where / "plc.jsonl", report)
+        if pol.operator and pol.key != "stop-only":  # stop-only lets nothing move under S_p at full speed
+            report["waiting"] = waiting.measure_run(where, report)
         reports[pol.name] = report
         if bar is not None:
             bar.update(1)
@@ -131,6 +134,7 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "peak_hand_speed_mps": max((r.get("operator_peak_speed_mps", 0.0) for r in runs), default=0.0),
             "replans": sum(r["replans"] for r in runs),
             "plan_ms": _plan_ms(runs),
+            "waiting": waiting.summary([r["waiting"] for r in runs if "waiting" in r]),
         }
     base = out.get(ABSENT, {}).get("moves_per_minute", 0.0)
     for v in out.values():
@@ -271,7 +275,7 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         why = "; ".join(f"{k} ({v})" for k, v in s["why"].items()) or "-"
         waits = "; ".join(f"{k} ({v:.0f} s)" for k, v in s["waits"].items()) or "-"
         lines.append(f"| {name} | {why} | {waits} |")
-    lines += ["", END]
+    lines += ["", *waiting.lines({n: s.get("waiting") for n, s in summ.items()}), "", END]
     return lines
 
 

@@ -318,3 +318,25 @@ def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray
         if e <= IK_TOLERANCE and d > best_sep + 1e-3:
             best, best_sep = end, float(d)
     return best
+
+
+def standing_posture(q: FloatArray, envelope: Envelope) -> tuple[FloatArray, float]:
+    """The joints [rad] that keep the flange where it is at ``q`` (7,) with the moving links farthest from ``envelope``.
+
+    The elbow postures of ``choose_posture`` (joint 3 swivelled by ``ELBOW_SWIVELS``), each solved
+    from ``q`` at the same flange point, and ``q`` itself: the one whose least moving-link
+    separation is largest, and that separation [m] (``q`` on a tie; inf with nobody). What pulling
+    its links back would give an arm that stands still, at the same tool position.
+    """
+    q = np.asarray(q, float)
+    if envelope.is_empty:
+        return q.copy(), float("inf")
+    tool = tool_position(q[None])[0]
+    ends = np.tile(HOME_POSTURE, (len(ELBOW_SWIVELS), 1))
+    ends[:, 2] += np.asarray(ELBOW_SWIVELS)
+    solved = ik.solve_many(np.tile(tool, (len(ends), 1)), np.tile(q, (len(ends), 1)), ends)[0]
+    reached = np.linalg.norm(tool_position(solved) - tool, axis=1) <= IK_TOLERANCE
+    options = np.vstack([q[None], solved[reached]])
+    sep = _separations(options, envelope)[0]
+    best = int(np.argmax(sep)) if float(np.max(sep)) > float(sep[0]) + 1e-3 else 0
+    return options[best].copy(), float(sep[best])

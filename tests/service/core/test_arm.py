@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from service.core import ik
-from service.core.arm import HOME_POSTURE, PostureSchedule, choose_posture, least_duration, predict, predict_speed
+from service.core.arm import (
+    HOME_POSTURE,
+    PostureSchedule,
+    choose_posture,
+    least_duration,
+    predict,
+    predict_speed,
+    standing_posture,
+)
 from service.core.arm_plan import ArmProblem, plan_arm
 from service.core.envelope import Envelope, build_envelope
 from service.core.geometry import closest_points_segments
@@ -152,3 +160,19 @@ def test_every_link_of_the_chosen_plan_keeps_the_link_clearance() -> None:
         assert err <= 1e-3
         assert min(_links_separation(qk, env, slice(0, 8)) for qk in q) >= 0.02 - 1e-9
 
+
+
+def test_a_standing_arm_could_swing_its_elbow_away_at_the_same_tool_point() -> None:
+    env = build_envelope(BESIDE_THE_ELBOW, hand_radius=HAND)
+    plain, _ = ik.solve(GOAL, ik.solve(START, HOME_POSTURE, HOME_POSTURE)[0], HOME_POSTURE)
+    q, sep = standing_posture(plain, env)
+    np.testing.assert_allclose(tool_position(q).reshape(3), tool_position(plain).reshape(3), atol=1e-3)
+    assert sep == pytest.approx(_links_separation(q, env, slice(1, 8)))
+    assert sep >= _links_separation(plain, env, slice(1, 8)) + 0.05  # the elbow was in the hand's envelope
+    # an arm already in its best posture stays in it; nobody in the cell: nothing to gain
+    again, sep_again = standing_posture(q, env)
+    np.testing.assert_allclose(again, q, atol=1e-6)
+    assert sep_again == pytest.approx(sep)
+    same, far = standing_posture(plain, Envelope.empty())
+    np.testing.assert_array_equal(same, plain)
+    assert far == float("inf")
