@@ -3,7 +3,9 @@
 The tool's planner (``pipeline.plan``: direct, the learned proposals, search) makes a candidate
 at the requested clearance and, when that one would be slowed by the separation monitoring,
 the learned proposals others at larger clearances (detours farther from the person; the
-search, slower, is the first candidate's fallback only). Each gets the posture that
+search, slower, is the first candidate's fallback only); a detour whose clearance the first
+candidate keeps itself is not asked for (the proposals would give that path back), and a
+candidate whose trajectory was judged before is not judged again. Each gets the posture that
 keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
 samples (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
 the monitor's override along it is predicted (``arm.predict_speed``). The candidate that reaches
@@ -127,7 +129,7 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
     judged: list[tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]] = []
     rejected: list[Candidate] = []
     first: PlanResult | None = None
-    seen: list[tuple[str, bytes]] = []
+    seen: list[bytes] = []
     # a detour keeps farther from the person along the way, but the ends are where they are
     ends = min(float(problem.envelope.distance(problem.start)), float(problem.envelope.distance(problem.goal)))
     for detour in arm.detours:
@@ -138,6 +140,9 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
                 break  # no room for a detour worth the name
         if detour > 0.0 and proposer is None:
             break  # detours come from the learned proposals (the search is the first candidate's fallback only)
+        if detour > 0.0 and first is not None and first.verification is not None and \
+                first.verification.clearance_bound >= clearance:
+            continue  # the first candidate keeps this clearance itself: no path farther from the person to ask for
         result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp", proposer)
         first = first if first is not None else result
         if not result.ok or result.trajectory is None:
@@ -146,11 +151,13 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
             if detour == 0.0 and result.status.name in ("START_IN_ENVELOPE", "GOAL_IN_ENVELOPE"):
                 break  # larger clearances cannot do better
             continue
-        key = (result.planner, np.round(result.waypoints, 4).tobytes())
-        if key in seen:
-            continue  # the same path as a candidate before
-        seen.append(key)
         traj = result.trajectory
+        # The same trajectory as a candidate before (a detour's learned proposal is often the direct path itself,
+        # when it keeps the larger clearance too): the same arm and the same time, so it is not judged again.
+        key = np.round(traj.T, 9).tobytes() + np.round(traj.coeffs, 9).tobytes()
+        if key in seen:
+            continue
+        seen.append(key)
         soonest = min((c[0].predicted for c in judged), default=float("inf"))
         if np.isfinite(soonest) and least_duration(traj, arm.body, arm.reaction_time, arm.sensing_z, arm.params,
                                                    arm.band, arm.measured_speed) >= soonest:

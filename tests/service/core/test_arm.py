@@ -176,3 +176,31 @@ def test_a_standing_arm_could_swing_its_elbow_away_at_the_same_tool_point() -> N
     same, far = standing_posture(plain, Envelope.empty())
     np.testing.assert_array_equal(same, plain)
     assert far == float("inf")
+
+
+class _CountingProposer:
+    """The shipped model, counting how often the planner asks it for proposals."""
+
+    def __init__(self) -> None:
+        self.model, self.calls = WaypointModel.load(SHIPPED_MODEL), 0
+
+    def __call__(self, problem: PlanProblem):  # noqa: ANN204 - the model's iterator of waypoint candidates
+        self.calls += 1
+        return self.model(problem)
+
+
+def test_no_detour_is_asked_for_when_the_direct_path_keeps_its_clearance_itself() -> None:
+    """The hand 0.39 m from a straight move: the monitor slows it, but the path keeps the detours' clearance itself."""
+    start, goal = np.array([0.1, 0.2, 0.3]), np.array([0.45, 0.2, 0.3])
+    person = {"head": (0.3, 1.2, 0.5), "left_wrist": (0.3, 0.75, 0.3), "right_wrist": (0.05, 1.2, 0.15)}
+    env = build_envelope(person, hand_radius=HAND)
+    seed, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
+    arm = ArmProblem(seed=seed, posture=HOME_POSTURE, body=env, reaction_time=0.03, sensing_z=0.02)
+    proposer = _CountingProposer()
+    result = plan_arm(PlanProblem(start, goal, env), arm, proposer)
+    assert result.ok and result.planner == "direct"
+    (chosen,) = result.candidates
+    assert chosen.predicted > chosen.duration * 1.15  # slowed enough that detours are considered
+    assert result.result.verification is not None
+    assert result.result.verification.clearance_bound >= 0.1 + max(arm.detours)
+    assert proposer.calls == 0
