@@ -288,6 +288,13 @@ def least_duration(traj: Trajectory, envelope: Envelope, reaction_time: float, s
                        measured_speed).duration
 
 
+def elbow_postures() -> FloatArray:
+    """The postures tried (m, 7) [rad]: ``HOME_POSTURE``, joint 3 swivelled by ``ELBOW_SWIVELS``, the plain first."""
+    ends = np.tile(HOME_POSTURE, (len(ELBOW_SWIVELS), 1))
+    ends[:, 2] += sorted(ELBOW_SWIVELS, key=abs)  # the plain posture first: ties keep it
+    return ends
+
+
 def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray, envelope: Envelope) -> FloatArray:
     """The posture for the end of ``traj`` that keeps the arm farthest from ``envelope`` [rad].
 
@@ -300,8 +307,7 @@ def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray
         return HOME_POSTURE.copy()
     tau = np.linspace(0.0, traj.duration, CHOICE_POINTS + 1)[1:]
     p, _, _ = traj.at_time(tau)
-    ends = np.tile(HOME_POSTURE, (len(ELBOW_SWIVELS), 1))
-    ends[:, 2] += sorted(ELBOW_SWIVELS, key=abs)  # the plain posture first: ties keep it
+    ends = elbow_postures()
     start = np.asarray(start_posture, float)
     postures = np.stack([PostureSchedule(start, end, traj.duration).at(tau) for end in ends])  # (m, n, 7)
     # every posture's path at once, point by point, each point seeded from that posture's point before
@@ -332,8 +338,7 @@ def standing_posture(q: FloatArray, envelope: Envelope) -> tuple[FloatArray, flo
     if envelope.is_empty:
         return q.copy(), float("inf")
     tool = tool_position(q[None])[0]
-    ends = np.tile(HOME_POSTURE, (len(ELBOW_SWIVELS), 1))
-    ends[:, 2] += np.asarray(ELBOW_SWIVELS)
+    ends = elbow_postures()
     solved = ik.solve_many(np.tile(tool, (len(ends), 1)), np.tile(q, (len(ends), 1)), ends)[0]
     reached = np.linalg.norm(tool_position(solved) - tool, axis=1) <= IK_TOLERANCE
     options = np.vstack([q[None], solved[reached]])
