@@ -55,9 +55,9 @@ compose:
 		{ echo "make compose: no Docker engine, and $(DOCKER_UP) could not start one"; exit 1; }
 	mkdir -p $${SPADER_OUT:-out/compose}
 	export SPADER_OUT=$$(realpath $${SPADER_OUT:-out/compose}) \
-		SPADER_TOKEN=$$($(PYTHON) -c 'import secrets; print(secrets.token_urlsafe(24))') SPADER_T0=0; \
+		SPADER_TOKEN=$$($(PYTHON) -c 'import secrets; print(secrets.token_urlsafe(24))'); \
+	rm -f $$SPADER_OUT/t0 $$SPADER_OUT/plc.jsonl; \
 	$(COMPOSE) build && \
-	SPADER_T0=$$($(PYTHON) -c 'import time; print(time.time() + 20)') \
 		$(COMPOSE) up --abort-on-container-exit --exit-code-from task; status=$$?; \
 	$(COMPOSE) down --timeout 5 >/dev/null 2>&1; exit $$status
 

@@ -27,7 +27,8 @@ from tqdm import tqdm
 from bench.doc import write_between
 from gateway.tags import FEEDBACK_COUNT, SETPOINT_COUNT
 from service.core.grid import DEFAULT_GRID
-from simulator.cell import STARTUP, free_port, processes, wait_ready
+from simulator import start as start_file
+from simulator.cell import STARTUP_TIMEOUT, free_port, processes, wait_ready
 from simulator.record import contacts, tool_speed, true_separation
 from simulator.record import in_motion as arm_in_motion
 from simulator.scenarios import SOAK, SOAK_SECONDS
@@ -49,13 +50,16 @@ def run(seconds: float, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     gw, http = free_port(), free_port()
     url = f"http://127.0.0.1:{http}"
-    t0 = time.time() + STARTUP
     record = out / "plc.jsonl"
+    t0_file = out / "t0"  # scenario time 0, written once the cell is up
+    start_file.clear(t0_file)
     cmds = {
         "gateway": ["gateway", "--port", str(gw)],
-        "plc": ["plc", "--gateway-port", str(gw), "--scenario", SOAK.name, "--t0", repr(t0), "--record", str(record)],
+        "plc": ["plc", "--gateway-port", str(gw), "--scenario", SOAK.name, "--t0-file", str(t0_file),
+                "--record", str(record)],
         "serve": ["serve", "--port", str(http), "--gateway-port", str(gw)],
-        "human": ["human", "--url", url, "--scenario", SOAK.name, "--t0", repr(t0), "--rate", "100"],
+        "human": ["human", "--url", url, "--scenario", SOAK.name, "--t0-file", str(t0_file),
+                  "--rate", "100"],
     }
     rng = np.random.default_rng(11)
     moves = {"done": 0, "failed": 0, "timed_out": 0}
@@ -64,7 +68,9 @@ def run(seconds: float, out: Path) -> dict:
     polls = {"cell": 0, "frames": 0}
     mbpoll = shutil.which("mbpoll")
     with processes(cmds, out / "logs") as procs, httpx.Client(base_url=url, timeout=5.0) as client:
-        wait_ready(client, procs)
+        wait_ready(client, procs, timeout=STARTUP_TIMEOUT)
+        t0 = time.time() + start_file.START_LEAD
+        start_file.write(t0_file, t0)
         masters = [subprocess.Popen([mbpoll, "-m", "tcp", "-p", str(gw), "-a", "1", "-0", "-t", table, "-r", "0",
                                      "-c", str(count), "-l", "100", "127.0.0.1"],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

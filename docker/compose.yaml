@@ -2,7 +2,8 @@
 # 127.0.0.1 and the gateway's per-block write allowlists work as on loopback (the service writes from
 # 127.0.0.2, the PLC from 127.0.0.3: their defaults). The same commands as `spader cell`, plus the task
 # runner (`spader cell --attach`) that commands Fig. 17's move and writes the report into the shared
-# out/ volume. `make compose` sets SPADER_T0 (when the operator's clock starts) and SPADER_TOKEN.
+# out/ volume. The task runner starts the operator's and the PLC's scenario clock once the service is up, by
+# writing it to /out/t0 (simulator/start.py). `make compose` sets SPADER_TOKEN.
 name: spader-cell
 
 x-image: &image
@@ -33,7 +34,7 @@ services:
 
   plc:
     <<: [*image, *out]
-    command: ["plc", "--gateway-port", "5020", "--scenario", "fig17", "--t0", "${SPADER_T0:?set by make compose}",
+    command: ["plc", "--gateway-port", "5020", "--scenario", "fig17", "--t0-file", "/out/t0",
               "--record", "/out/plc.jsonl"]
     depends_on:
       gateway: {condition: service_healthy}
@@ -53,8 +54,8 @@ services:
       <<: *health
 
   human:
-    <<: *image
-    command: ["human", "--url", "http://127.0.0.1:8000", "--scenario", "fig17", "--t0", "${SPADER_T0}"]
+    <<: [*image, *out]
+    command: ["human", "--url", "http://127.0.0.1:8000", "--scenario", "fig17", "--t0-file", "/out/t0"]
     environment:
       SPADER_TOKEN: "${SPADER_TOKEN}"  # read from the environment by `spader human`, never a command-line flag
       SPADER_LOG_LEVEL: WARNING  # not a line per request (100 a second) on the console
@@ -63,7 +64,7 @@ services:
 
   task:
     <<: [*image, *out]
-    command: ["cell", "--attach", "http://127.0.0.1:8000", "--scenario", "fig17", "--t0", "${SPADER_T0}",
+    command: ["cell", "--attach", "http://127.0.0.1:8000", "--scenario", "fig17", "--t0-file", "/out/t0",
               "--record", "/out/plc.jsonl", "--out", "/out"]
     environment:
       SPADER_TOKEN: "${SPADER_TOKEN}"

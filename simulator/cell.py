@@ -37,6 +37,7 @@ from gateway.tags import SETPOINT_COUNT
 from service.core.envelope import DEFAULT_CLEARANCE, build_envelope
 
 from . import operator as operator_file
+from . import start as start_file
 from . import task as task_file
 from .operator import Operator, Trace
 from .record import RECORD_FLUSH, arm_speed, contacts, in_motion, tool_speed, true_separation
@@ -44,7 +45,7 @@ from .record import load as record_rows
 from .scenarios import SCENARIOS, Scenario
 from .task import Task
 
-STARTUP = 6.0  # seconds from launch to scenario time 0 [s]
+STARTUP_TIMEOUT = 60.0  # the longest the four processes may take to come up [s]
 GOAL_TOLERANCE = 0.005  # the goal is reached when the tool is this close at the end [m]
 POLL = 0.05  # the task runner polls its move this often [s]
 EVENT_POLL = 0.5  # ... and the controller's events this often, for the console [s]
@@ -252,9 +253,10 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
     gw_port, http_port = _ports(ports)
     for port in (gw_port, http_port):
         _check_free(port)
-    t0 = time.time() + STARTUP
     url = f"http://127.0.0.1:{http_port}"
     record = out / "plc.jsonl"
+    t0_file = out / "t0"  # scenario time 0, written once the cell is up (simulator.start)
+    start_file.clear(t0_file)
     trace = _operator_trace(run)
     operator_path = out / "operator.jsonl"
     operator_file.write_jsonl(trace, operator_path)
@@ -262,37 +264,44 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
     commands = {
         "gateway": ["gateway", "--port", str(gw_port)],
         "plc": ["plc", "--gateway-port", str(gw_port), "--operator", str(operator_path), "--start", start,
-                "--t0", repr(t0), "--record", str(record)],
+                "--t0-file", str(t0_file), "--record", str(record)],
         "serve": ["serve", "--port", str(http_port), "--gateway-port", str(gw_port)],
-        "human": ["human", "--url", url, "--operator", str(operator_path), "--t0", repr(t0)],
+        "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
     token = secrets.token_urlsafe(24)  # a fresh bearer token per run, shared through the environment only
     with processes(commands, out / "logs", {"SPADER_TOKEN": token, **run.service_env}) as procs:
-        moves, cell = _drive(run, out, url, token, t0, say, printer, procs, view=view, modbus_port=gw_port)
+        moves, cell, t0 = _drive(run, out, url, token, t0_file, say, printer, procs, view=view, modbus_port=gw_port)
     return _report(run, out, record, moves, cell, t0)  # the PLC has closed its record
 
 
-def attach_cell(run: CellRun, out: Path, url: str, token: str | None, t0: float, record: Path,
+def attach_cell(run: CellRun, out: Path, url: str, token: str | None, t0: float | Path, record: Path,
                 say: Callable[[str], None] | None = None, modbus_port: int = MODBUS_PORT) -> dict:
     """Run the task on a cell whose processes run elsewhere (docker compose); returns the report.
 
-    The service at ``url``, the operator's and the PLC's scenario clock started at wall time
-    ``t0`` [s], the PLC's flight record at ``record`` (a shared volume).
+    The service at ``url``; the operator's and the PLC's scenario clock starts at wall time
+    ``t0`` [s], or, given a path, when this writes it there once the cell is up; the PLC's
+    flight record at ``record`` (a shared volume).
     """
     printer = EventPrinter() if say is not None else None
-    moves, cell = _drive(run, out, url, token, t0, say or (lambda _line: None), printer, None,
+    moves, cell, t0 = _drive(run, out, url, token, t0, say or (lambda _line: None), printer, None,
                          modbus_port=modbus_port)
     time.sleep(2 * RECORD_FLUSH)  # the PLC, still running, flushes its record every second
     return _report(run, out, record, moves, cell, t0)
 
 
-def _drive(run: CellRun, out: Path, url: str, token: str | None, t0: float, say: Callable[[str], None],
+def _drive(run: CellRun, out: Path, url: str, token: str | None, t0: float | Path, say: Callable[[str], None],
            printer: EventPrinter | None, procs: dict[str, subprocess.Popen] | None, view: bool = False,
-           modbus_port: int = MODBUS_PORT) -> tuple[list[MoveRecord], dict]:
-    """Wait for the cell and run the task; the moves and the controller's last view of the cell."""
+           modbus_port: int = MODBUS_PORT) -> tuple[list[MoveRecord], dict, float]:
+    """Wait for the cell, start the scenario clock (``t0`` a path) and run the task.
+
+    Returns the moves, the controller's last view of the cell and scenario time 0 [s since the epoch].
+    """
     auth = {"Authorization": f"Bearer {token}"} if token else {}
     with httpx.Client(base_url=url, timeout=5.0, headers=auth) as client:
-        wait_ready(client, procs or {}, timeout=30.0 if procs is not None else 120.0)
+        wait_ready(client, procs or {}, timeout=STARTUP_TIMEOUT if procs is not None else 120.0)
+        if isinstance(t0, Path):
+            t0_file, t0 = t0, time.time() + start_file.START_LEAD
+            start_file.write(t0_file, t0)
         say(f"cell up: gateway (Modbus/TCP 127.0.0.1:{modbus_port}), PLC with the pybullet arm, service {url} "
             f"(live view {url}/, API {url}/docs), operator; logs in {out / 'logs'}/")
         say(f"  read the tags while it runs: mbpoll -m tcp -p {modbus_port} -0 -1 -t 4 -r 0 -c {SETPOINT_COUNT} "
@@ -306,7 +315,7 @@ def _drive(run: CellRun, out: Path, url: str, token: str | None, t0: float, say:
         moves = run_task(client, run, t0, say, printer)
         cell = client.get("/v1/cell").json()
         time.sleep(0.3)  # a few more scans of the arm at rest
-    return moves, cell
+    return moves, cell, t0
 
 
 def _report(run: CellRun, out: Path, record: Path, moves: list[MoveRecord], cell: dict, t0: float) -> dict:
@@ -495,12 +504,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--modbus-port", type=int, default=MODBUS_PORT)
     p.add_argument("--http-port", type=int, default=HTTP_PORT)
     p.add_argument("--attach", metavar="URL", help="start no process: run the task on the cell whose service is "
-                   "at URL (docker compose), with --t0 and --record")
+                   "at URL (docker compose), with --t0 or --t0-file, and --record")
     p.add_argument("--t0", type=float, help="with --attach: the wall time the operator's clock started at [s]")
+    p.add_argument("--t0-file", type=Path, help="with --attach: once the cell is up, start the operator's and the "
+                   "PLC's clock by writing it to this file (theirs)")
     p.add_argument("--record", type=Path, help="with --attach: the PLC's flight record")
     a = p.parse_args(argv)
-    if a.attach and (a.t0 is None or a.record is None):
-        p.error("--attach needs --t0 and --record")
+    if a.attach and ((a.t0 is None) == (a.t0_file is None) or a.record is None):
+        p.error("--attach needs one of --t0 and --t0-file, and --record")
     logging.getLogger("httpx").setLevel(logging.WARNING)
     sc = SCENARIOS[a.scenario]
     run = CellRun.of(sc, a.timeout)
@@ -526,8 +537,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if a.attach:
-            report = attach_cell(run, a.out, a.attach, os.environ.get("SPADER_TOKEN"), a.t0, a.record, say,
-                                 a.modbus_port)
+            report = attach_cell(run, a.out, a.attach, os.environ.get("SPADER_TOKEN"),
+                                 a.t0 if a.t0 is not None else a.t0_file, a.record, say, a.modbus_port)
         else:
             report = run_cell(run, a.out, view=a.view, ports=(a.modbus_port, a.http_port), say=say)
     except (OSError, RuntimeError, TimeoutError) as exc:

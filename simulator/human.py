@@ -17,6 +17,7 @@ import numpy as np
 from service.core.fusion import simulate_reading
 
 from . import operator as operator_file
+from . import start as start_file
 from .operator import Operator
 from .scenarios import SCENARIOS
 
@@ -85,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="fig17", choices=sorted(SCENARIOS))
     p.add_argument("--operator", type=Path, help="play this operator file instead (.jsonl, .csv, .bvh)")
     p.add_argument("--t0", type=float, default=None, help="wall-clock time of scenario time 0 (default: now)")
+    p.add_argument("--t0-file", type=Path, help="wait for the task runner to write scenario time 0 to this file")
     p.add_argument("--rate", type=float, default=100.0, help="updates per second")
     p.add_argument("--raw", action="store_true", help="send raw IMU and RSSI node readings, fused by the service")
     p.add_argument("--duration", type=float, help="stop after this much scenario time [s] (default: when stopped)")
@@ -94,6 +96,11 @@ def main(argv: list[str] | None = None) -> int:
         who: Operator = operator_file.load(a.operator) if a.operator else SCENARIOS[a.scenario]
     except operator_file.OperatorFileError as exc:
         p.error(str(exc))
-    play(a.url, who, a.t0 if a.t0 is not None else time.time(), a.rate, token=token, raw=a.raw,
-         duration=a.duration)
+    if a.t0 is not None:
+        t0 = a.t0
+    elif a.t0_file is not None:
+        t0 = start_file.wait(a.t0_file)  # nothing is sent before it: the service knows nothing, and stops
+    else:
+        t0 = time.time()
+    play(a.url, who, t0, a.rate, token=token, raw=a.raw, duration=a.duration)
     return 0

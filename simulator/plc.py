@@ -40,6 +40,7 @@ from gateway.tags import CommandMode, Fault, Status
 from service.core import ik
 
 from . import operator as operator_file
+from . import start as start_file
 from .body import true_body
 from .operator import Operator
 from .record import RECORD_FLUSH
@@ -52,6 +53,7 @@ BOX_TOLERANCE = 0.005  # setpoints this far outside the box are still accepted [
 SPEED_TOLERANCE = 1.02  # setpoint speed accepted up to this share of the cap [-]
 AT_TARGET = 0.002  # tool within this of the setpoint, at rest, is at target [m]
 MAX_CATCH_UP = 3  # a late scan advances the physics (and the arm's speed limit) by at most this many periods [-]
+START_POLL = 0.02  # until the scenario's start is written, the scan looks for it this often [s]
 DISTANCE_SLACK = 0.03  # the true separation is first sought this much beyond the last scan's (world.human_distance) [m]
 
 
@@ -73,6 +75,7 @@ class PlcSettings(BaseSettings):
     scenario: str | None = None
     operator: Path | None = None  # an operator file (instead of a scenario's)
     t0: float | None = None  # wall-clock time [s] at which the scenario clock is 0
+    t0_file: Path | None = None  # ... or the file it will be written to once the cell is up (simulator.start)
     record: Path | None = None  # JSON Lines, one row per scan
     gui: bool = False
     event_loop: EventLoop = "uvloop"
@@ -211,9 +214,12 @@ async def run_plc(plc: Plc) -> None:
         s.record.parent.mkdir(parents=True, exist_ok=True)
         record = s.record.open("w")
     last_distance: float | None = None
+    t0, t0_seen = s.t0, time.monotonic()
     try:
         while not plc.stop.is_set():
             now = time.monotonic()
+            if t0 is None and s.t0_file is not None and now - t0_seen >= START_POLL:
+                t0, t0_seen = start_file.read(s.t0_file), now
             sp = None
             try:
                 if not client.connected:
@@ -233,8 +239,8 @@ async def run_plc(plc: Plc) -> None:
             plc.elapsed, plc.last_scan = steps * s.scan_period / SUBSTEPS, now
             q = scan_logic(plc, sp, now)
             distance = None  # no operator in this world
-            if scenario is not None and s.t0 is not None:
-                plc.world.set_human(true_body(scenario.human_at(time.time() - s.t0)))
+            if scenario is not None and (t0 is not None or s.t0_file is not None):  # before the start: as at 0
+                plc.world.set_human(true_body(scenario.human_at(0.0 if t0 is None else time.time() - t0)))
             plc.world.drive(q, steps)
             plc.sim_time += plc.elapsed
             if scenario is not None:
@@ -278,13 +284,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", choices=sorted(SCENARIOS))
     p.add_argument("--operator", type=Path, help="the operator of this file in the world instead (.jsonl, .csv, .bvh)")
     p.add_argument("--t0", type=float, help="wall-clock time of scenario time 0 [s since the epoch]")
+    p.add_argument("--t0-file", type=Path, help="... or the file the task runner writes it to once the cell is up")
     p.add_argument("--start", help="tool position at power-up, x,y,z [m]")
     p.add_argument("--record", type=Path, help="the flight record: one JSON line per scan, written as the scans go "
                    "and flushed every second (schema: docs/record.md)")
     p.add_argument("--gui", action="store_true")
     a = p.parse_args(argv)
     over: dict = {}
-    for key in ("gateway_port", "scenario", "operator", "t0", "record"):
+    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record"):
         if getattr(a, key) is not None:
             over[key] = getattr(a, key)
     if a.start:

@@ -134,7 +134,7 @@ APPROACH = Scenario(
     "approach", start=(0.05, 0.12, 0.35), goal=(0.45, 0.12, 0.35),
     keys=((0.0, _OUTSIDE), (0.9, _OUTSIDE), (0.9 + _WALK, _INSIDE), (3.5, _INSIDE), (3.5 + _WALK, _OUTSIDE),
           (20.0, _OUTSIDE)),
-    transition=_WALK, walk=True,
+    transition=_WALK, walk=True, move_at=0.2,  # up to speed well before the operator sets off at 0.9 s
 )
 
 
