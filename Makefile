@@ -48,8 +48,8 @@ cell: runtime
 	$(BIN)/spader cell --scenario fig17 --out $(OUT) --modbus-port $(MODBUS_PORT) --http-port $(HTTP_PORT)
 
 # The cell in containers (docker/compose.yaml): a Docker engine is brought up with ../shared/tools/docker-up.sh
-# when none answers, the runtime image built, the four processes and the task runner started in order of their
-# health checks; Fig. 17's report lands in out/compose/ (or SPADER_OUT).
+# when none answers, the runtime image built, the four processes and the task runner started in order (each waits
+# for the ones it needs); Fig. 17's report lands in out/compose/ (or SPADER_OUT).
 compose:
 	@timeout 10 docker info >/dev/null 2>&1 || { [ -x $(DOCKER_UP) ] && $(DOCKER_UP); } || \
 		{ echo "make compose: no Docker engine, and $(DOCKER_UP) could not start one"; exit 1; }

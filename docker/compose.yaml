@@ -14,12 +14,11 @@ x-image: &image
   image: spader-cell:0.1
   network_mode: host
 
-# Checked every second (gating the start order), with the shell's builtins: a check as a Python process, one a
-# second from each of three services, took CPU from the cell's own (the arm's measured response time grew).
-x-health: &health
-  interval: 1s
-  retries: 60
-
+# No health checks: each is a process the engine starts in the container, every interval for the whole run (this
+# engine, 20.10, has no start_interval), and three a second took the CPU the cell needs: the arm's measured
+# response grew, and T_r with it (0.12 to 0.18 s against 0.04 to 0.08 s without them). The start order needs no
+# gate: the PLC and the service reconnect to the gateway until it answers, the task runner waits until the service
+# is connected and knows the arm, and the operator's stream waits for the clock the task runner then starts.
 x-out: &out
   volumes:
     - "${SPADER_OUT:-../out/compose}:/out"
@@ -28,19 +27,13 @@ services:
   gateway:
     <<: *image
     command: ["gateway", "--port", "5020"]
-    healthcheck:
-      test: ["CMD", "bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/5020"]
-      <<: *health
 
   plc:
     <<: [*image, *out]
     command: ["plc", "--gateway-port", "5020", "--scenario", "fig17", "--t0-file", "/out/t0",
               "--record", "/out/plc.jsonl"]
     depends_on:
-      gateway: {condition: service_healthy}
-    healthcheck:  # scanning: its flight record has rows
-      test: ["CMD", "test", "-s", "/out/plc.jsonl"]
-      <<: *health
+      gateway: {condition: service_started}
 
   serve:
     <<: *image
@@ -48,10 +41,7 @@ services:
     environment:
       SPADER_TOKEN: "${SPADER_TOKEN:?set by make compose}"
     depends_on:
-      gateway: {condition: service_healthy}
-    healthcheck:
-      test: ["CMD", "bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8000 && printf 'GET /healthz HTTP/1.0\\r\\n\\r\\n' >&3 && head -c 12 <&3 | grep -q ' 200'"]
-      <<: *health
+      gateway: {condition: service_started}
 
   human:
     <<: [*image, *out]
@@ -60,7 +50,7 @@ services:
       SPADER_TOKEN: "${SPADER_TOKEN}"  # read from the environment by `spader human`, never a command-line flag
       SPADER_LOG_LEVEL: WARNING  # not a line per request (100 a second) on the console
     depends_on:
-      serve: {condition: service_healthy}
+      serve: {condition: service_started}
 
   task:
     <<: [*image, *out]
@@ -69,6 +59,6 @@ services:
     environment:
       SPADER_TOKEN: "${SPADER_TOKEN}"
     depends_on:
-      serve: {condition: service_healthy}
-      plc: {condition: service_healthy}
+      serve: {condition: service_started}
+      plc: {condition: service_started}
       human: {condition: service_started}
