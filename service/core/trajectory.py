@@ -32,6 +32,11 @@ from .quintic import quintic_coefficients
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
 DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
+FIT_TOLERANCE = 1e-4  # fit_from_state: done when the peaks are within this share over the limits [-]
+FIT_AIM = 1.0 - 5e-4  # ... aiming its steps this far under them [-]
+FIT_STEPS = 8  # ... trajectories built at most [-]
+FIT_MAX_STEP = 1.5  # ... one step changes log k by at most this [-]
+FIT_K_MIN, FIT_K_MAX = 0.2, 20.0  # ... the time scalings it tries [-]
 HEADROOM = 0.92  # share of the speed and acceleration limits a plan from rest uses, so a replan in motion
 # can still turn or brake within the limits (a replan itself may use them all) [-]
 RAMP_PEAK_FACTOR = 1.5  # peak acceleration of a smoothstep ramp = 1.5 dv / T [-]
@@ -331,19 +336,38 @@ def fit_from_state(
 ) -> Trajectory:
     """Like ``fit_limits`` but the first knot's velocity and acceleration stay as given.
 
-    Slowing down by k multiplies every duration by k and divides the other knots'
-    velocities by k (their accelerations are 0): a time scaling everywhere but at the start.
+    Time-scaling by k multiplies every duration by k and divides the other knots' velocities
+    by k (their accelerations are 0): a time scaling everywhere but at the start, so the peaks
+    no longer scale as 1/k and 1/k^2. The peak ratio r(k) (the larger of speed and square-root
+    acceleration over their limits) is driven to the limit by secant steps on log r against
+    log k, which also go faster (k < 1) where slowing down makes the fixed start's first piece
+    worse. Done at r <= 1 + FIT_TOLERANCE, usually in two or three trajectories; otherwise the
+    one with the least r after ``FIT_STEPS`` (verification, which allows 1e-3, decides).
     """
-    ks = list(knots)
-    T = np.asarray(durations, dtype=float)
-    traj = from_knots(ks, T)
-    for _ in range(8):
+    T0 = np.asarray(durations, dtype=float)
+
+    def at(k: float) -> tuple[Trajectory, float]:
+        ks = [knots[0]] + [(p, v / k, a / k**2) for p, v, a in knots[1:]]
+        traj = from_knots(ks, T0 * k)
         vpk, apk = traj.peaks()
-        k = max(vpk / max_speed, np.sqrt(apk / max_acceleration))
-        if k <= 1 + 1e-4:
+        return traj, max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)))
+
+    traj, r = at(1.0)
+    best = (r, traj)
+    lk, lr = 0.0, float(np.log(r))
+    slope = -1.0  # d log r / d log k of a plain time scaling: -1 (speed) to -2 (acceleration); then measured
+    for _ in range(FIT_STEPS - 1):
+        if r <= 1 + FIT_TOLERANCE:
+            return traj
+        step = float(np.clip((np.log(FIT_AIM) - lr) / slope, -FIT_MAX_STEP, FIT_MAX_STEP))
+        lk_next = float(np.clip(lk + step, np.log(FIT_K_MIN), np.log(FIT_K_MAX)))
+        if lk_next == lk:
             break
-        k *= 1 + 2e-4
-        T = T * k
-        ks = [ks[0]] + [(p, v / k, a / k**2) for p, v, a in ks[1:]]
-        traj = from_knots(ks, T)
-    return traj
+        traj, r = at(float(np.exp(lk_next)))
+        best = min(best, (r, traj), key=lambda b: b[0])
+        lr_next = float(np.log(r))
+        slope = (lr_next - lr) / (lk_next - lk)
+        lk, lr = lk_next, lr_next
+        if abs(slope) < 1e-6:
+            break
+    return traj if r <= 1 + FIT_TOLERANCE else best[1]
