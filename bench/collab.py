@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import waiting
+from bench import replay_plans, waiting
 from bench.doc import write_between
 from simulator.cell import CellRun, run_cell
 from simulator.record import in_motion, true_separation
@@ -67,14 +68,20 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
     sc = collab(seed, side, seconds)
     reports = {}
     for pol in policies:
-        run = CellRun(f"{sc.name} {pol.name}", sc if pol.operator else None, sc.task, seconds, pol.env,
-                      operator_seconds=seconds + 10.0)
         where = out / f"{side}-{seed}" / pol.key
+        if where.exists():
+            shutil.rmtree(where)  # a run's record of plan jobs must not mix with an earlier run's
+        env = {**pol.env, "SPADER_PLAN_RECORD": str(where / "plans")}  # every plan job, for the replay alone
+        run = CellRun(f"{sc.name} {pol.name}", sc if pol.operator else None, sc.task, seconds, env,
+                      operator_seconds=seconds + 10.0)
         report = run_cell(run, where)
         report["operator_peak_speed_mps"] = _peak_speed(where / "operator.jsonl")
         report["timeline"] = _timeline(where / "plc.jsonl", report)
         if pol.operator and pol.key != "stop-only":  # stop-only lets nothing move under S_p at full speed
             report["waiting"] = waiting.measure_run(where, report)
+        alone = replay_plans.replay([where / "plans"])
+        report["plans_alone_cpu_ms"] = [j["alone_cpu_ms"] for j in alone["jobs"]]
+        report["plans_alone_cpu_ms_moving"] = [j["alone_cpu_ms"] for j in alone["jobs"] if j["moving"]]
         reports[pol.name] = report
         if bar is not None:
             bar.update(1)
@@ -134,6 +141,8 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "peak_hand_speed_mps": max((r.get("operator_peak_speed_mps", 0.0) for r in runs), default=0.0),
             "replans": sum(r["replans"] for r in runs),
             "plan_ms": _plan_ms(runs),
+            "plans_alone": _pooled(runs, "plans_alone_cpu_ms"),
+            "plans_alone_moving": _pooled(runs, "plans_alone_cpu_ms_moving"),
             "waiting": waiting.summary([r["waiting"] for r in runs if "waiting" in r]),
         }
     base = out.get(ABSENT, {}).get("moves_per_minute", 0.0)
@@ -152,6 +161,15 @@ def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
             "cpu_p50": max(s.get("cpu_p50", float("nan")) for s in stats),
             "cpu_p99": max(s.get("cpu_p99", float("nan")) for s in stats),
             "p99_wall": max(s["p99_wall"] for s in stats), "n": sum(s["n"] for s in stats)}
+
+
+def _pooled(runs: list[dict], key: str) -> dict[str, float] | None:
+    """p50, p90, p99 and max [ms] of the jobs of every run, pooled; None without any."""
+    ms = [v for r in runs for v in r.get(key, [])]
+    if not ms:
+        return None
+    return {"p50": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "p99": float(np.percentile(ms, 99)),
+            "max": float(np.max(ms)), "n": len(ms)}
 
 
 def _generic(reason: str) -> str:
@@ -249,6 +267,14 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
             f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner (on a CPU p50 {m['cpu_p50']:.1f} ms, "
             f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result "
             f"({m['n']:.0f} plans)" for n, m in plans) + ".",
+        "",
+        "The same jobs replayed alone after each run, in the benchmark's process with nothing else running "
+        "(recorded with `SPADER_PLAN_RECORD`, `python -m bench.replay_plans DIR`; CPU, the least of 3, over both "
+        "benches): " + "; ".join(
+            f"{n}: p50 {a['p50']:.1f} ms, p90 {a['p90']:.1f} ms, p99 {a['p99']:.1f} ms, max {a['max']:.1f} ms "
+            f"({a['n']} plans" + (f"; the {m['n']} replans in motion p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms)"
+                                   if (m := summ[n].get("plans_alone_moving")) else ")")
+            for n, s in summ.items() if (a := s.get("plans_alone"))) + ".",
         "",
         f"![throughput]({img_rel}/collab_throughput.png)",
         "",

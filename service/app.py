@@ -92,7 +92,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     process = PlannerProcess(settings.model) if settings.planner_process else None
     if process is not None:
         log.info("planner process started and warmed up in %.2f s", await process.start())
-    replanner = Replanner(auto_planner(model), process=process)
+    replanner = Replanner(auto_planner(model), process=process, record=settings.plan_record)
     loop = ControlLoop(controller, link, replanner, SystemClock())
     replanner.on_done = loop.react
     app.state.loop, app.state.model = loop, model

@@ -60,6 +60,9 @@ class Settings(BaseSettings):
     model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
     # plan in a process of its own at a lower priority (else a thread of the service's; see control.replanner)
     planner_process: bool = True
+    # a directory: every plan job is written there as it finishes, with its times, for replay offline
+    # (`python -m bench.replay_plans DIR`); pickles of this version's classes, read only by this code
+    plan_record: Path | None = None
     max_body_bytes: int = Field(default=65536, ge=1024, le=16 * 2**20)  # larger request bodies get 413 [bytes]
     max_http_connections: int = Field(default=64, ge=4, le=4096)  # beyond this uvicorn answers 503 [-]
     token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open

@@ -18,6 +18,7 @@ import contextlib
 import logging
 import multiprocessing
 import os
+import pickle
 import time
 import traceback
 from collections import deque
@@ -183,13 +184,34 @@ class PlannerProcess:
         self._pool.shutdown(wait=False, cancel_futures=True)
 
 
+def record_job(directory: Path, outcome: PlanOutcome) -> Path:
+    """Write ``outcome``'s job and its measured times [s] to ``directory`` (one pickle per job, numbered)."""
+    path = directory / f"{time.time_ns()}.pkl"
+    with path.open("wb") as f:
+        pickle.dump({"job": outcome.job, "seconds": outcome.seconds, "compute": outcome.compute,
+                     "cpu": outcome.cpu, "error": outcome.error}, f)
+    return path
+
+
+def recorded_jobs(directory: Path) -> list[dict]:
+    """The jobs ``record_job`` wrote to ``directory``, in the order they finished."""
+    out = []
+    for path in sorted(directory.glob("*.pkl"), key=lambda p: int(p.stem)):
+        with path.open("rb") as f:
+            out.append(pickle.load(f))  # noqa: S301 - the service's own record, read by the same code
+    return out
+
+
 class Replanner:
     """Runs jobs one after the other in a worker thread (or ``process``); finished outcomes wait in ``take``."""
 
     def __init__(self, planner: Planner, on_done: Callable[[], None] | None = None,
-                 process: PlannerProcess | None = None) -> None:
+                 process: PlannerProcess | None = None, record: Path | None = None) -> None:
         self.planner = planner
         self.process = process
+        self.record = record  # a directory every finished job is written to (``record_job``), or None
+        if record is not None:
+            record.mkdir(parents=True, exist_ok=True)
         self.on_done = on_done  # called on the event loop when an outcome is ready (wakes the control loop)
         self._queue: deque[PlanJob] = deque()
         self._done: list[PlanOutcome] = []
@@ -234,6 +256,8 @@ class Replanner:
             self._done.append(outcome)
             if self.on_done is not None:
                 self.on_done()
+            if self.record is not None:
+                record_job(self.record, outcome)
 
     def _watch(self, task: asyncio.Task[None]) -> None:
         """A worker that died (not cancelled) fails every job it still had: each becomes an outcome with the error."""

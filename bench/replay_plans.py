@@ -1,0 +1,95 @@
+"""Replay plan jobs recorded in the cell (``SPADER_PLAN_RECORD=DIR``), alone, and say where their time goes.
+
+The same jobs the service's planner process ran, in the same order, planned again in this
+process with nothing else running: CPU per job (the least of ``--repeat`` runs) beside the
+times measured in the cell, then the slowest jobs with what the planner did.
+
+    python -m bench.replay_plans out/bench/collab/y+-1/spader/plans [--repeat 3] [--top 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from service.control.replanner import PlanJob, auto_planner, recorded_jobs
+from service.core.arm_plan import ArmPlan
+from service.mlp import load_or_warn
+from service.settings import Settings
+
+
+def _cpu_ms(run, job: PlanJob, repeat: int) -> float:  # noqa: ANN001 - a Planner
+    best = float("inf")
+    for _ in range(repeat):
+        c0 = time.thread_time()
+        run(job)
+        best = min(best, (time.thread_time() - c0) * 1e3)
+    return best
+
+
+def _stats(ms: list[float]) -> dict[str, float]:
+    a = np.asarray(ms, dtype=float)
+    if a.size == 0:
+        return {}
+    return {"p50": float(np.median(a)), "p90": float(np.percentile(a, 90)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max()), "n": int(a.size)}
+
+
+def replay(directories: list[Path], repeat: int = 3) -> dict:
+    """Whole-arm jobs of ``directories``: measured in the cell and replayed alone [ms], and every job's detail."""
+    records = [r for d in directories for r in recorded_jobs(d) if r["job"].arm is not None and r["error"] is None]
+    run = auto_planner(load_or_warn(Settings().model)[0])
+    for r in records[:3]:  # the first plans of a process load numba's kernels and the model's session
+        run(r["job"])
+    jobs = []
+    for r in records:
+        job = r["job"]
+        ms = _cpu_ms(run, job, repeat)
+        result = run(job)
+        assert isinstance(result, ArmPlan)
+        jobs.append({
+            "purpose": job.context.purpose, "moving": bool(np.linalg.norm(job.problem.start_velocity) > 1e-9),
+            "cell_ms": r["compute"] * 1e3, "cell_cpu_ms": r["cpu"] * 1e3, "alone_cpu_ms": ms,
+            "planner": result.planner, "ok": result.ok,
+            "candidates": [(c.detour, c.planner, c.verdict) for c in result.candidates],
+            "tool_us": {k: round(v) for k, v in result.result.timings_us.items()},
+        })
+    return {
+        "jobs": jobs,
+        "cell": _stats([j["cell_ms"] for j in jobs]),
+        "cell_cpu": _stats([j["cell_cpu_ms"] for j in jobs]),
+        "alone_cpu": _stats([j["alone_cpu_ms"] for j in jobs]),
+        "alone_cpu_moving": _stats([j["alone_cpu_ms"] for j in jobs if j["moving"]]),
+    }
+
+
+def _line(name: str, s: dict[str, float]) -> str:
+    if not s:
+        return f"{name}: none"
+    return f"{name}: p50 {s['p50']:.1f}, p90 {s['p90']:.1f}, p99 {s['p99']:.1f}, max {s['max']:.1f} ms ({s['n']} jobs)"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: print the replay's figures and the slowest jobs."""
+    p = argparse.ArgumentParser(prog="python -m bench.replay_plans", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("dirs", nargs="+", type=Path, help="directories of recorded jobs (SPADER_PLAN_RECORD)")
+    p.add_argument("--repeat", type=int, default=3, help="runs per job; the least CPU counts")
+    p.add_argument("--top", type=int, default=8, help="the slowest jobs to describe")
+    a = p.parse_args(argv)
+    out = replay(a.dirs, a.repeat)
+    for name, key in (("in the cell, wall", "cell"), ("in the cell, CPU", "cell_cpu"), ("alone, CPU", "alone_cpu"),
+                      ("alone, CPU, replans in motion", "alone_cpu_moving")):
+        print(_line(name, out[key]))  # noqa: T201 - the command's output
+    for j in sorted(out["jobs"], key=lambda j: -j["alone_cpu_ms"])[:a.top]:
+        print(f"  {j['alone_cpu_ms']:6.1f} ms alone ({j['cell_ms']:.1f} in the cell): {j['purpose']}"  # noqa: T201
+              f"{', in motion' if j['moving'] else ''}; {j['planner'] if j['ok'] else 'no plan'}; "
+              f"{j['candidates']}; tool {j['tool_us']} us")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,48 @@
+"""The replanner's record of plan jobs (SPADER_PLAN_RECORD): what the cell planned, replayed offline."""
+
+import asyncio
+
+import numpy as np
+
+from bench.replay_plans import replay
+from service.control.replanner import PlanContext, PlanJob, Replanner, auto_planner, recorded_jobs
+from service.core.arm import HOME_POSTURE
+from service.core.arm_plan import ArmPlan, ArmProblem
+from service.core.envelope import build_envelope
+from service.core.ik import solve
+from service.core.pipeline import PlanProblem
+
+START, GOAL = np.array([0.1, 0.15, 0.3]), np.array([0.5, 0.15, 0.3])
+
+
+def _job(k: int) -> PlanJob:
+    person = build_envelope({"head": (0.3, 0.9, 0.62), "left_wrist": (0.3, 0.45, 0.3 + 0.01 * k),
+                             "right_wrist": (0.05, 0.8, 0.12)}, hand_radius=0.165)
+    seed, _ = solve(START, HOME_POSTURE, HOME_POSTURE)
+    return PlanJob(PlanContext(k, 0, "new move", 0.0, start=START), PlanProblem(START, GOAL, person),
+                   ArmProblem(seed=seed, posture=HOME_POSTURE, body=person, reaction_time=0.03, sensing_z=0.02))
+
+
+def test_every_finished_job_is_recorded_in_order_and_replays_to_the_same_plan(tmp_path):
+    planner = auto_planner(None)
+    replanner = Replanner(planner, record=tmp_path / "plans")
+
+    async def run_jobs() -> None:
+        for k in range(3):
+            replanner.submit(_job(k))
+        while replanner.busy:
+            await asyncio.sleep(0.01)
+
+    asyncio.run(run_jobs())
+    outcomes = replanner.take()
+    records = recorded_jobs(tmp_path / "plans")
+    assert [r["job"].context.move_id for r in records] == [0, 1, 2]  # as they finished
+    for outcome, rec in zip(outcomes, records, strict=True):
+        assert rec["cpu"] == outcome.cpu > 0.0 and rec["seconds"] == outcome.seconds and rec["error"] is None
+        again = planner(rec["job"])  # the same problem, the same plan
+        assert isinstance(again, ArmPlan) and isinstance(outcome.result, ArmPlan)
+        np.testing.assert_allclose(again.trajectory.coeffs, outcome.result.trajectory.coeffs)
+    out = replay([tmp_path / "plans"], repeat=1)
+    assert out["alone_cpu"]["n"] == 3 and out["alone_cpu"]["p50"] > 0.0
+    assert all(j["ok"] for j in out["jobs"])
+
