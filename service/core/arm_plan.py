@@ -3,7 +3,8 @@
 The tool's planner (``pipeline.plan``: direct, the learned proposals, search) makes a candidate
 at the requested clearance and, when that one would be slowed by the separation monitoring,
 the learned proposals others at larger clearances (detours farther from the person; the
-search, slower, is the first candidate's fallback only); a detour whose clearance the first
+search, slower, is the first candidate's fallback only; when the first finds no plan, none is
+asked for, as a detour keeps the requested clearance too); a detour whose clearance the first
 candidate keeps itself is not asked for (the proposals would give that path back), and a
 candidate whose trajectory was judged before is not judged again. Each gets the posture that
 keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
@@ -148,8 +149,12 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
         if not result.ok or result.trajectory is None:
             rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),
                                       f"no plan: {result.reason}"))
-            if detour == 0.0 and result.status.name in ("START_IN_ENVELOPE", "GOAL_IN_ENVELOPE"):
-                break  # larger clearances cannot do better
+            if detour == 0.0:
+                # Larger clearances cannot do better: a detour keeps the requested clearance too, and the tool's
+                # planner found no path at it with everything it has (direct, the proposals, the search, braking
+                # first). Detours are for a path the monitor slows less, not for a path at all (in 553 jobs recorded
+                # in the collaborative cell, none of the 151 the first candidate failed had a detour that planned).
+                break
             continue
         traj = result.trajectory
         # The same trajectory as a candidate before (a detour's learned proposal is often the direct path itself,

@@ -15,7 +15,7 @@ from service.core.arm import (
     predict_speed,
     standing_posture,
 )
-from service.core.arm_plan import ArmProblem, plan_arm
+from service.core.arm_plan import DETOURS, ArmProblem, plan_arm
 from service.core.envelope import Envelope, build_envelope
 from service.core.geometry import closest_points_segments
 from service.core.kinematics import link_capsules, tool_position
@@ -204,3 +204,20 @@ def test_no_detour_is_asked_for_when_the_direct_path_keeps_its_clearance_itself(
     assert result.result.verification is not None
     assert result.result.verification.clearance_bound >= 0.1 + max(arm.detours)
     assert proposer.calls == 0
+
+
+def test_no_detour_is_asked_for_when_the_first_candidate_finds_no_path() -> None:
+    """A wall of capsules across the cell between start and goal: no path at the clearance, so none farther away."""
+    start, goal = np.array([0.06, 0.3, 0.3]), np.array([0.54, 0.3, 0.3])
+    ys, zs = np.meshgrid(np.linspace(0.0, 0.6, 7), np.linspace(0.0, 0.6, 7))
+    a = np.column_stack([np.full(ys.size, 0.3), ys.ravel(), zs.ravel()])
+    wall = Envelope(a, a + [0.0, 0.1, 0.0], np.full(len(a), 0.04), tuple(f"wall {k}" for k in range(len(a))))
+    room = 0.05 + DETOURS[1]  # the ends leave room for a detour
+    assert float(wall.distance(start)) > room and float(wall.distance(goal)) > room
+    seed, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
+    arm = ArmProblem(seed=seed, posture=HOME_POSTURE, body=wall, reaction_time=0.03, sensing_z=0.02)
+    proposer = _CountingProposer()
+    result = plan_arm(PlanProblem(start, goal, wall, clearance=0.05), arm, proposer)
+    assert not result.ok
+    assert [c.detour for c in result.candidates] == [0.0]
+    assert proposer.calls == 1  # the first candidate's own proposals (auto), no detour's
