@@ -69,8 +69,7 @@ def run(seconds: float, out: Path) -> dict:
     mbpoll = shutil.which("mbpoll")
     with processes(cmds, out / "logs") as procs, httpx.Client(base_url=url, timeout=5.0) as client:
         wait_ready(client, procs, timeout=STARTUP_TIMEOUT)
-        t0 = time.time() + start_file.START_LEAD
-        start_file.write(t0_file, t0)
+        t0 = start_file.begin(t0_file)
         masters = [subprocess.Popen([mbpoll, "-m", "tcp", "-p", str(gw), "-a", "1", "-0", "-t", table, "-r", "0",
                                      "-c", str(count), "-l", "100", "127.0.0.1"],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

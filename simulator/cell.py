@@ -300,8 +300,7 @@ def _drive(run: CellRun, out: Path, url: str, token: str | None, t0: float | Pat
     with httpx.Client(base_url=url, timeout=5.0, headers=auth) as client:
         wait_ready(client, procs or {}, timeout=STARTUP_TIMEOUT if procs is not None else 120.0)
         if isinstance(t0, Path):
-            t0_file, t0 = t0, time.time() + start_file.START_LEAD
-            start_file.write(t0_file, t0)
+            t0 = start_file.begin(t0)
         say(f"cell up: gateway (Modbus/TCP 127.0.0.1:{modbus_port}), PLC with the pybullet arm, service {url} "
             f"(live view {url}/, API {url}/docs), operator; logs in {out / 'logs'}/")
         say(f"  read the tags while it runs: mbpoll -m tcp -p {modbus_port} -0 -1 -t 4 -r 0 -c {SETPOINT_COUNT} "

@@ -5,7 +5,7 @@ time 0 a little ahead (``START_LEAD``); the PLC (which places the operator's tru
 operator's tracker (which sends the keypoints) read it from the same file. A start fixed at
 launch instead (``--t0``) begins the scenario on a loaded machine before the cell is up.
 
-    write(path, time.time() + START_LEAD)   # the task runner, once
+    t0 = begin(path)                         # the task runner, once: now + START_LEAD
     t0 = wait(path)                          # the operator's tracker: blocks until written
     t0 = read(path)                          # the PLC, between scans: None until written
 """
@@ -25,6 +25,13 @@ def write(path: Path, t0: float) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(f"{t0!r}\n")
     os.replace(tmp, path)
+
+
+def begin(path: Path) -> float:
+    """Start the scenario clock ``START_LEAD`` from now: write it to ``path`` and return it [s since the epoch]."""
+    t0 = time.time() + START_LEAD
+    write(path, t0)
+    return t0
 
 
 def read(path: Path) -> float | None:

@@ -256,8 +256,8 @@ class Replanner:
             self._done.append(outcome)
             if self.on_done is not None:
                 self.on_done()
-            if self.record is not None:
-                record_job(self.record, outcome)
+            if self.record is not None:  # the file's I/O off the loop: the control task keeps its ticks
+                await asyncio.to_thread(record_job, self.record, outcome)
 
     def _watch(self, task: asyncio.Task[None]) -> None:
         """A worker that died (not cancelled) fails every job it still had: each becomes an outcome with the error."""

@@ -370,4 +370,4 @@ def fit_from_state(
         lk, lr = lk_next, lr_next
         if abs(slope) < 1e-6:
             break
-    return traj if r <= 1 + FIT_TOLERANCE else best[1]
+    return best[1]  # the least r: the last one when it met the limits (every one before did not)

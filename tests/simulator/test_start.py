@@ -15,6 +15,9 @@ def test_a_start_is_none_until_written_then_exactly_what_was_written(tmp_path):
     start.write(path, t0)
     assert start.read(path) == t0
     assert not (tmp_path / "t0.tmp").exists()  # written aside and renamed: never half a number
+    before = time.time()
+    begun = start.begin(path)  # the task runner's: a little ahead of now
+    assert start.read(path) == begun and begun - before >= start.START_LEAD
 
 
 def test_a_reader_waits_for_the_start_and_gives_up_after_its_timeout(tmp_path):
