@@ -1,4 +1,5 @@
-"""The collaborative benchmark (issue 9): throughput beside a working operator, five policies side by side.
+"""The collaborative benchmark (issue 9): throughput beside a working operator, five policies side by side
+(and the default's planner at a lower priority).
 
 Each run is the real multi-process cell (``simulator.cell.run_cell``: gateway, PLC with the
 pybullet arm, service, operator over HTTP) playing the ``collab`` task: an operator at a bench
@@ -11,7 +12,9 @@ and task are played under each policy:
 * stop-only: a protective stop whenever the separation is under S_p at full speed, the direct path;
 * SSM on the direct path: speed scaling, no replanning (``SPADER_MOTION_POLICY=ssm-direct``);
 * SPADER: whole-arm, monitor-aware replanning and SSM, the default;
-* SPADER with the operator's monitored speed (``SPADER_SSM_HUMAN_SPEED=measured``).
+* SPADER with the operator's monitored speed (``SPADER_SSM_HUMAN_SPEED=measured``);
+* SPADER with its planner process at niceness +5 (``SPADER_PLANNER_NICENESS=5``): the plan's time in
+  the cell and the control task's tick lateness beside the default's (the planner at the service's priority).
 
 Counted per run from the task runner and the PLC's flight record: moves done per minute, moves
 failed or timed out and why, standstill (a move pending and no point of the arm moving), contacts
@@ -58,6 +61,9 @@ POLICIES = (
     Policy("ssm-direct", "SSM, direct path", True, {"SPADER_MOTION_POLICY": "ssm-direct"}),
     Policy("spader", "SPADER", True, {}),
     Policy("spader-measured", "SPADER, measured human speed", True, {"SPADER_SSM_HUMAN_SPEED": "measured"}),
+    # the default's planner process at a lower priority, as it was before: the plan's tail and the control task's
+    # ticks beside the default's
+    Policy("spader-nice5", "SPADER, planner at niceness +5", True, {"SPADER_PLANNER_NICENESS": "5"}),
 )
 VARIANTS = (("y+", 1), ("x+", 2))  # (the bench's side, the operator's seed)
 
@@ -141,6 +147,7 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "peak_hand_speed_mps": max((r.get("operator_peak_speed_mps", 0.0) for r in runs), default=0.0),
             "replans": sum(r["replans"] for r in runs),
             "plan_ms": _plan_ms(runs),
+            "tick_lateness_ms": _worst(runs, "tick_lateness_ms"),
             "plans_alone": _pooled(runs, "plans_alone_cpu_ms"),
             "plans_alone_moving": _pooled(runs, "plans_alone_cpu_ms_moving"),
             "waiting": waiting.summary([r["waiting"] for r in runs if "waiting" in r]),
@@ -161,6 +168,12 @@ def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
             "cpu_p50": max(s.get("cpu_p50", float("nan")) for s in stats),
             "cpu_p99": max(s.get("cpu_p99", float("nan")) for s in stats),
             "p99_wall": max(s["p99_wall"] for s in stats), "n": sum(s["n"] for s in stats)}
+
+
+def _worst(runs: list[dict], key: str) -> dict[str, float] | None:
+    """The worst (largest) of each figure of ``key`` over the runs; None without any."""
+    stats = [r[key] for r in runs if r.get(key)]
+    return {k: max(s[k] for s in stats) for k in stats[0]} if stats else None
 
 
 def _pooled(runs: list[dict], key: str) -> dict[str, float] | None:
@@ -237,7 +250,7 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
 
     lines = [
         BEGIN,
-        "## Working beside the operator (issue 9): the collaborative task, five policies",
+        "## Working beside the operator (issue 9): the collaborative task, five policies and a planner priority",
         "",
         f"`bench/collab.py`, real processes (`spader cell` with the task runner), {seconds:.0f} s per run, "
         f"{len(results)} benches ({', '.join(results)}: the bench's side of the cell and the operator model's "
@@ -267,6 +280,11 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
             f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner (on a CPU p50 {m['cpu_p50']:.1f} ms, "
             f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result "
             f"({m['n']:.0f} plans)" for n, m in plans) + ".",
+        "",
+        "The service's control task beside it (`GET /v1/cell` `tick_lateness_ms`, 100 Hz ticks, worst run): "
+        + "; ".join(
+            f"{n}: lateness p50 {t['p50']:.2f} ms, p99 {t['p99']:.2f} ms, max {t['max']:.1f} ms, {t['missed']:.0f} "
+            "ticks missed" for n, s in summ.items() if (t := s.get("tick_lateness_ms"))) + ".",
         "",
         "The same jobs replayed alone after each run, in the benchmark's process with nothing else running "
         "(recorded with `SPADER_PLAN_RECORD`, `python -m bench.replay_plans DIR`; CPU, the least of 3, over both "

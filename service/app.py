@@ -89,7 +89,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     controller = Controller(settings)
     link = PlcLink(settings.gateway_host, settings.gateway_port, settings.source_address)
     log.info("planner warmed up in %.2f s", warm_up(model))
-    process = PlannerProcess(settings.model) if settings.planner_process else None
+    process = PlannerProcess(settings.model, settings.planner_niceness) if settings.planner_process else None
     if process is not None:
         log.info("planner process started and warmed up in %.2f s", await process.start())
     replanner = Replanner(auto_planner(model), process=process, record=settings.plan_record)

@@ -60,6 +60,8 @@ class Settings(BaseSettings):
     model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
     # plan in a process of its own at a lower priority (else a thread of the service's; see control.replanner)
     planner_process: bool = True
+    # ... and its niceness above the service's (0: the same priority; docs/benchmarks.md compares +5 in the cell)
+    planner_niceness: int = Field(default=0, ge=0, le=19)
     # a directory: every plan job is written there as it finishes, with its times, for replay offline
     # (`python -m bench.replay_plans DIR`); pickles of this version's classes, read only by this code
     plan_record: Path | None = None

@@ -8,7 +8,8 @@ controller's decision, made in its tick from that context.
 Off the loop is a worker thread, or in the service a worker process (``PlannerProcess``): a
 plan holds the GIL between its numba kernels for tens of milliseconds, and the loop that
 waits for it to read a feedback block or a human update adds that to the reaction time. A
-process at a lower priority leaves the control loop (and, in the cell, the PLC) the CPU first.
+process can run at a lower priority (``Settings.planner_niceness``; by default the same: a niced planner
+waited for the CPU in the cell's bursts, and the control loop, which sleeps between ticks, kept them at either).
 """
 
 from __future__ import annotations
@@ -35,7 +36,6 @@ from ..core.geometry import FloatArray
 from ..core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 
 SLOW_PLAN = 0.05  # plans slower than this are logged [s]
-PLANNER_NICENESS = 5  # the planner process's niceness above the service's [-]
 log = logging.getLogger("spader.replanner")
 
 
@@ -149,12 +149,12 @@ def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
 
 
 class PlannerProcess:
-    """The planner in a process of its own (spawned, ``PLANNER_NICENESS`` nicer), with the model at ``model_path``.
+    """The planner in a process of its own (spawned, ``niceness`` nicer than this one), with the model ``model_path``.
 
     A process that dies is replaced for the next job; the job it had fails (a protective stop).
     """
 
-    def __init__(self, model_path: Path | str | None, niceness: int = PLANNER_NICENESS) -> None:
+    def __init__(self, model_path: Path | str | None, niceness: int = 0) -> None:
         self.model_path = None if model_path is None else str(model_path)
         self.niceness = niceness
         self._pool = self._new_pool()

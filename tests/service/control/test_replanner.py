@@ -1,6 +1,7 @@
 """The replanner's record of plan jobs (SPADER_PLAN_RECORD): what the cell planned, replayed offline."""
 
 import asyncio
+import os
 
 import numpy as np
 
@@ -46,3 +47,22 @@ def test_every_finished_job_is_recorded_in_order_and_replays_to_the_same_plan(tm
     assert out["alone_cpu"]["n"] == 3 and out["alone_cpu"]["p50"] > 0.0
     assert all(j["ok"] for j in out["jobs"])
 
+
+
+def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm():
+    from service.control.replanner import PlannerProcess
+
+    async def in_process() -> tuple[int, ArmPlan]:
+        process = PlannerProcess(None, niceness=3)
+        try:
+            await process.start()
+            niceness = await asyncio.get_running_loop().run_in_executor(process._pool, os.nice, 0)
+            result, seconds, cpu = await process.run(_job(0))
+            assert 0.0 < cpu and 0.0 < seconds
+            return niceness, result
+        finally:
+            process.close()
+
+    niceness, result = asyncio.run(in_process())
+    assert niceness == os.nice(0) + 3
+    assert isinstance(result, ArmPlan) and result.ok
