@@ -27,7 +27,7 @@ import numpy as np
 
 from . import ik
 from .envelope import Envelope
-from .geometry import FloatArray, closest_points_segments
+from .geometry import FloatArray, nearest_capsule_pairs
 from .kinematics import (
     LINK_CAPSULES,
     LINK_RADII,
@@ -118,17 +118,7 @@ def _separations(q: FloatArray, envelope: Envelope) -> tuple[FloatArray, FloatAr
     if envelope.is_empty:
         n = len(q)
         return np.full(n, np.inf), np.zeros((n, 3)), np.zeros((n, 3))
-    s, t, d = closest_points_segments(a[:, :, None, :], b[:, :, None, :], envelope.a[None, None],
-                                      envelope.b[None, None])
-    gap = d - r[None, :, None] - envelope.radius[None, None, :]
-    flat = gap.reshape(len(q), -1)
-    idx = np.argmin(flat, axis=1)
-    k, j = np.unravel_index(idx, gap.shape[1:])
-    rows = np.arange(len(q))
-    sk, tj = s[rows, k, j], t[rows, k, j]
-    robot = a[rows, k] + sk[:, None] * (b[rows, k] - a[rows, k])
-    human = envelope.a[j] + tj[:, None] * (envelope.b[j] - envelope.a[j])
-    return flat[rows, idx], robot, human
+    return nearest_capsule_pairs(a, b, r, envelope.a, envelope.b, envelope.radius)
 
 
 def _reach(q: FloatArray) -> FloatArray:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .geometry import FloatArray, point_segment_distance, segment_segment_distance
+from .geometry import FloatArray, min_point_capsule_distance, min_segment_capsule_distance
 
 HEAD_RADIUS = 0.12  # head sphere radius [m]
 ARM_RADIUS = 0.06  # arm capsule radius [m]
@@ -80,8 +80,7 @@ class Envelope:
         p = np.asarray(points, dtype=float)
         if self.is_empty:
             return np.full(p.shape[:-1], np.inf)
-        d = point_segment_distance(p[..., None, :], self.a, self.b) - self.radius
-        return np.asarray(d.min(axis=-1))
+        return min_point_capsule_distance(p, self.a, self.b, self.radius)
 
     def segment_distance(self, p: FloatArray, q: FloatArray) -> FloatArray:
         """Minimum distance [m] from segments p-q (..., 3) to the envelope surface."""
@@ -89,8 +88,7 @@ class Envelope:
         q = np.asarray(q, dtype=float)
         if self.is_empty:
             return np.full(np.broadcast_shapes(p.shape, q.shape)[:-1], np.inf)
-        d = segment_segment_distance(p[..., None, :], q[..., None, :], self.a, self.b) - self.radius
-        return np.asarray(d.min(axis=-1))
+        return min_segment_capsule_distance(p, q, self.a, self.b, self.radius)
 
     def inflated(self, margin: float) -> Envelope:
         """The same envelope with every radius grown by ``margin`` [m]."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import guvectorize
+from numba import guvectorize, njit
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
@@ -82,6 +82,132 @@ def _closest_points(p1, q1, p2, q2, s_out, t_out, d_out):  # type: ignore[no-unt
         diff = (p1[i] - p2[i]) + s * (q1[i] - p1[i]) - t * (q2[i] - p2[i])
         d2 += diff * diff
     s_out[0], t_out[0], d_out[0] = s, t, np.sqrt(d2)
+
+
+# Fused kernels for one batch against a set of capsules (the envelope): the least surface distance per
+# item in one pass, with no (n, m) temporaries. The same arithmetic as the two kernels above, so the same
+# distances; typed, so compiled (or loaded from numba's cache) at import.
+
+
+@njit(cache=True, inline="always")
+def _seg_seg(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
+    """``_closest_points`` for one pair: (s, t, d)."""
+    d1x, d1y, d1z = q1x - p1x, q1y - p1y, q1z - p1z
+    d2x, d2y, d2z = q2x - p2x, q2y - p2y, q2z - p2z
+    rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    if a <= _EPS or e <= _EPS:
+        s = 0.0 if a <= _EPS else min(max(-c / a, 0.0), 1.0)
+        t = 0.0 if e <= _EPS else (min(max(f / e, 0.0), 1.0) if a <= _EPS else 0.0)
+    else:
+        denom = a * e - b * b
+        s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > _EPS * max(a * e, _EPS) else 0.0
+        t = (b * s + f) / e
+        if t < 0.0:
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        elif t > 1.0:
+            s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
+    x = rx + s * d1x - t * d2x
+    y = ry + s * d1y - t * d2y
+    z = rz + s * d1z - t * d2z
+    return s, t, np.sqrt(x * x + y * y + z * z)
+
+
+@njit("float64[:](float64[:, :], float64[:, :], float64[:, :], float64[:])", cache=True)
+def _min_point_capsules(p, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
+    out = np.empty(p.shape[0])
+    for i in range(p.shape[0]):
+        best = np.inf
+        for j in range(a.shape[0]):
+            abx, aby, abz = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1], b[j, 2] - a[j, 2]
+            apx, apy, apz = p[i, 0] - a[j, 0], p[i, 1] - a[j, 1], p[i, 2] - a[j, 2]
+            ab2 = abx * abx + aby * aby + abz * abz
+            t = min(max((apx * abx + apy * aby + apz * abz) / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
+            x, y, z = apx - t * abx, apy - t * aby, apz - t * abz
+            d = np.sqrt(x * x + y * y + z * z) - r[j]
+            best = min(best, d)
+        out[i] = best
+    return out
+
+
+@njit("float64[:](float64[:, :], float64[:, :], float64[:, :], float64[:, :], float64[:])", cache=True)
+def _min_segment_capsules(p, q, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
+    out = np.empty(p.shape[0])
+    for i in range(p.shape[0]):
+        best = np.inf
+        for j in range(a.shape[0]):
+            d = _seg_seg(p[i, 0], p[i, 1], p[i, 2], q[i, 0], q[i, 1], q[i, 2],
+                         a[j, 0], a[j, 1], a[j, 2], b[j, 0], b[j, 1], b[j, 2])[2] - r[j]
+            best = min(best, d)
+        out[i] = best
+    return out
+
+
+@njit("Tuple((float64[:], float64[:, :], float64[:, :]))(float64[:, :, :], float64[:, :, :], float64[:], "
+      "float64[:, :], float64[:, :], float64[:])", cache=True)
+def _nearest_capsule_pairs(a1, b1, r1, a2, b2, r2):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
+    n, k = a1.shape[0], a1.shape[1]
+    gap = np.empty(n)
+    first = np.zeros((n, 3))
+    second = np.zeros((n, 3))
+    for i in range(n):
+        best, bs, bt, bk, bj = np.inf, 0.0, 0.0, 0, 0
+        for u in range(k):
+            for j in range(a2.shape[0]):
+                s, t, d = _seg_seg(a1[i, u, 0], a1[i, u, 1], a1[i, u, 2], b1[i, u, 0], b1[i, u, 1], b1[i, u, 2],
+                                   a2[j, 0], a2[j, 1], a2[j, 2], b2[j, 0], b2[j, 1], b2[j, 2])
+                g = d - r1[u] - r2[j]
+                if g < best:
+                    best, bs, bt, bk, bj = g, s, t, u, j
+        gap[i] = best
+        for c in range(3):
+            first[i, c] = a1[i, bk, c] + bs * (b1[i, bk, c] - a1[i, bk, c])
+            second[i, c] = a2[bj, c] + bt * (b2[bj, c] - a2[bj, c])
+    return gap, first, second
+
+
+def min_point_capsule_distance(p: ArrayLike, a: FloatArray, b: FloatArray, r: FloatArray) -> FloatArray:
+    """Least surface distance [m] from each point ``p`` (..., 3) to the capsules ``a``-``b`` (m, 3), radii ``r`` (m,).
+
+    +inf with no capsule; negative inside one.
+    """
+    pts = np.asarray(p, dtype=float)
+    out = _min_point_capsules(_rows(pts), _rows(a), _rows(b), _c(r))
+    return out.reshape(pts.shape[:-1])
+
+
+def min_segment_capsule_distance(p: ArrayLike, q: ArrayLike, a: FloatArray, b: FloatArray, r: FloatArray
+                                 ) -> FloatArray:
+    """Least surface distance [m] from each segment ``p``-``q`` (..., 3, broadcast) to the capsules (m, 3), ``r``."""
+    pp, qq = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+    shape = pp.shape[:-1]
+    out = _min_segment_capsules(_rows(pp), _rows(qq), _rows(a), _rows(b), _c(r))
+    return out.reshape(shape)
+
+
+def nearest_capsule_pairs(a1: FloatArray, b1: FloatArray, r1: FloatArray, a2: FloatArray, b2: FloatArray,
+                          r2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per set of capsules, the least surface distance [m] to the others and the closest points on both axes [m].
+
+    n sets of k capsules (``a1``, ``b1`` (n, k, 3), radii ``r1`` (k,)) against m capsules (``a2``,
+    ``b2`` (m, 3), ``r2`` (m,)): the distances (n,), the points on the sets' axes and on the others' (n, 3).
+
+    Ties keep the first pair (capsule of the set, then of the others), as ``np.argmin`` would.
+    """
+    return _nearest_capsule_pairs(_c(a1), _c(b1), _c(r1), _rows(a2), _rows(b2), _c(r2))
+
+
+def _c(x: ArrayLike) -> FloatArray:
+    """``x`` as a C-contiguous, writeable float64 array (the kernels' typed signatures), copied only if need be."""
+    return np.require(x, dtype=np.float64, requirements=["C", "W"])
+
+
+def _rows(x: ArrayLike) -> FloatArray:
+    return _c(np.asarray(x, dtype=float).reshape(-1, 3))
 
 
 def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:

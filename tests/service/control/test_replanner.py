@@ -58,7 +58,7 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
             await process.start()
             niceness = await asyncio.get_running_loop().run_in_executor(process._pool, os.nice, 0)
             result, seconds, cpu = await process.run(_job(0))
-            assert 0.0 < cpu and 0.0 < seconds
+            assert cpu > 0.0 and seconds > 0.0
             return niceness, result
         finally:
             process.close()

@@ -7,6 +7,9 @@ from hypothesis import strategies as st
 from service.core.geometry import (
     capsule_capsule_distance,
     closest_points_segments,
+    min_point_capsule_distance,
+    min_segment_capsule_distance,
+    nearest_capsule_pairs,
     point_capsule_distance,
     point_segment_distance,
     segment_segment_distance,
@@ -110,3 +113,45 @@ def test_capsule_distance_matches_fcl(a1, b1, r1, a2, b2, r2):
 def test_overlapping_capsules_have_negative_distance():
     d = capsule_capsule_distance([0, 0, 0], [1, 0, 0], 0.1, [0.5, 0.05, -1], [0.5, 0.05, 1], 0.1)
     assert float(d) == pytest.approx(0.05 - 0.2)
+
+
+def _capsule_set(rng, m):
+    a = rng.uniform(-1, 1, (m, 3))
+    b = a + rng.uniform(-0.4, 0.4, (m, 3))
+    b[0] = a[0]  # a sphere among them
+    return a, b, rng.uniform(0.0, 0.2, m)
+
+
+def test_fused_capsule_set_distances_equal_the_broadcast_pairwise_ones():
+    """The one-pass kernels against a capsule set give what the pairwise kernels and a min over the set give."""
+    rng = np.random.default_rng(7)
+    a, b, r = _capsule_set(rng, 9)
+    p = rng.uniform(-1.2, 1.2, (4, 50, 3))  # inside some capsules too
+    q = p + rng.uniform(-0.3, 0.3, p.shape)
+    q[0, :5] = p[0, :5]  # point-like segments
+    pairwise = (point_segment_distance(p[..., None, :], a, b) - r).min(axis=-1)
+    np.testing.assert_array_equal(min_point_capsule_distance(p, a, b, r), pairwise)
+    assert (pairwise < 0).any() and (pairwise > 0).any()
+    pairwise = (segment_segment_distance(p[..., None, :], q[..., None, :], a, b) - r).min(axis=-1)
+    np.testing.assert_array_equal(min_segment_capsule_distance(p, q, a, b, r), pairwise)
+    # broadcast (read-only views) inputs: one start against many ends
+    one = np.broadcast_to(p[0, 0], (50, 3))
+    np.testing.assert_array_equal(min_segment_capsule_distance(one, q[1], a, b, r),
+                                  (segment_segment_distance(one[:, None], q[1][:, None], a, b) - r).min(axis=-1))
+
+
+def test_nearest_capsule_pairs_find_the_least_gap_and_its_closest_points():
+    rng = np.random.default_rng(8)
+    a2, b2, r2 = _capsule_set(rng, 6)
+    a1 = rng.uniform(-1, 1, (30, 4, 3))
+    b1 = a1 + rng.uniform(-0.3, 0.3, a1.shape)
+    r1 = rng.uniform(0.0, 0.1, 4)
+    gap, first, second = nearest_capsule_pairs(a1, b1, r1, a2, b2, r2)
+    s, t, d = closest_points_segments(a1[:, :, None], b1[:, :, None], a2[None, None], b2[None, None])
+    g = d - r1[None, :, None] - r2[None, None, :]
+    np.testing.assert_array_equal(gap, g.reshape(30, -1).min(axis=1))
+    # the points are on the two axes and as far apart as the gap says
+    np.testing.assert_allclose(np.linalg.norm(first - second, axis=1) - gap,
+                               [r1[k] + r2[j] for k, j in zip(*np.unravel_index(g.reshape(30, -1).argmin(axis=1),
+                                                                              g.shape[1:]), strict=True)],
+                               atol=1e-12)
