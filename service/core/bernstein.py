@@ -155,6 +155,44 @@ def _max_norm(ctrl, left, right, rtol, limit, decide, max_depth, max_pieces):  #
     return max(settled, norms.max()), reached
 
 
+@njit("UniTuple(float64, 2)(float64[:, :, :], float64[:], float64[:, :], float64[:, :], float64[:, :], float64[:, :], "
+      "float64[:, :], float64, int64, int64)", cache=True)
+def _quintic_peaks(coeffs, T, to_bernstein, left4, right4, left3, right3, rtol, max_depth, max_pieces):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913, E501
+    """``quintic_peaks``, compiled: each piece's control points, its derivatives', then ``_max_norm`` of both."""
+    m = coeffs.shape[0]
+    vel = np.empty((m, 5, 3))
+    acc = np.empty((m, 4, 3))
+    pos = np.empty((6, 3))
+    for s in range(m):
+        pos[:] = 0.0
+        for j in range(6):
+            tj = T[s] ** j
+            for k in range(j, 6):
+                for e in range(3):
+                    pos[k, e] += to_bernstein[k, j] * coeffs[s, j, e] * tj
+        for k in range(5):
+            for e in range(3):
+                vel[s, k, e] = 5.0 * (pos[k + 1, e] - pos[k, e]) / T[s]
+        for k in range(4):
+            for e in range(3):
+                acc[s, k, e] = 4.0 * (vel[s, k + 1, e] - vel[s, k, e]) / T[s]
+    v = _max_norm(vel, left4, right4, rtol, -np.inf, False, max_depth, max_pieces)[0]
+    a = _max_norm(acc, left3, right3, rtol, -np.inf, False, max_depth, max_pieces)[0]
+    return v, a
+
+
+def quintic_peaks(coeffs: FloatArray, T: FloatArray, rtol: float = 1e-5) -> tuple[float, float]:
+    """Certified peak speed and acceleration norm of quintic pieces (power coefficients (m, 6, 3) on [0, T] (m,)).
+
+    What ``max_norm`` of ``derivative`` of ``control_points`` gives (the upper bounds), in one compiled call.
+    """
+    c = np.require(coeffs, dtype=np.float64, requirements=["C", "W"])
+    t = np.require(T, dtype=np.float64, requirements=["C", "W"])
+    to_b, left4, right4 = _matrices(4)
+    _, left3, right3 = _matrices(3)
+    return _quintic_peaks(c, t, _matrices(5)[0], left4, right4, left3, right3, float(rtol), MAX_DEPTH, MAX_PIECES)
+
+
 def within_box(ctrl: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> bool:
     """True when every piece is certified inside the box [lo - tol, hi + tol] [m]; False when not (or undecided)."""
     lo_t = np.asarray(lo, dtype=float) - tol

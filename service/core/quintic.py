@@ -25,13 +25,17 @@ def quintic_coefficients(
     """
     u0, v0, a0, u1, v1, a1 = (np.asarray(x, dtype=float) for x in (u0, v0, a0, u1, v1, a1))
     d = np.asarray(T, dtype=float)
-    if not np.all(d > 0):
+    if not (d > 0).all():
         raise ValueError(f"T: segment duration must be > 0 s, got {d.min()}")
     h = u1 - u0
-    c3 = (20 * h - (8 * v1 + 12 * v0) * d - (3 * a0 - a1) * d**2) / (2 * d**3)
-    c4 = (-30 * h + (14 * v1 + 16 * v0) * d + (3 * a0 - 2 * a1) * d**2) / (2 * d**4)
-    c5 = (12 * h - 6 * (v1 + v0) * d - (a0 - a1) * d**2) / (2 * d**5)
-    return np.stack(np.broadcast_arrays(u0, v0, 0.5 * a0, c3, c4, c5))
+    d2 = d * d
+    d3 = d2 * d
+    out = np.empty((6, *np.broadcast_shapes(h.shape, v0.shape, v1.shape, a0.shape, a1.shape, d.shape)))
+    out[0], out[1], out[2] = u0, v0, 0.5 * a0
+    out[3] = (20 * h - (8 * v1 + 12 * v0) * d - (3 * a0 - a1) * d2) / (2 * d3)
+    out[4] = (-30 * h + (14 * v1 + 16 * v0) * d + (3 * a0 - 2 * a1) * d2) / (2 * d3 * d)
+    out[5] = (12 * h - 6 * (v1 + v0) * d - (a0 - a1) * d2) / (2 * d3 * d2)
+    return out
 
 
 def boundary_matrix(ti: float, tj: float) -> FloatArray:

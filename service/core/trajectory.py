@@ -149,8 +149,7 @@ class Trajectory:
 
     def peaks(self) -> tuple[float, float]:
         """Peak speed [m/s] and peak acceleration norm [m/s^2]: certified upper bounds, tight to ``PEAK_RTOL``."""
-        _, vel, acc = self.control_points()
-        return bernstein.max_norm(vel, PEAK_RTOL)[0], bernstein.max_norm(acc, PEAK_RTOL)[0]
+        return bernstein.quintic_peaks(self.coeffs, self.T, PEAK_RTOL)
 
     def path_length(self) -> float:
         """Length [m] of the tool path: the speed integrated by 16-point Gauss-Legendre per segment."""
@@ -337,37 +336,50 @@ def fit_from_state(
     """Like ``fit_limits`` but the first knot's velocity and acceleration stay as given.
 
     Time-scaling by k multiplies every duration by k and divides the other knots' velocities
-    by k (their accelerations are 0): a time scaling everywhere but at the start, so the peaks
-    no longer scale as 1/k and 1/k^2. The peak ratio r(k) (the larger of speed and square-root
-    acceleration over their limits) is driven to the limit by secant steps on log r against
-    log k, which also go faster (k < 1) where slowing down makes the fixed start's first piece
-    worse. Done at r <= 1 + FIT_TOLERANCE, usually in two or three trajectories; otherwise the
-    one with the least r after ``FIT_STEPS`` (verification, which allows 1e-3, decides).
+    by k (accelerations by k^2): the pieces after the first are then the k = 1 ones time-scaled
+    (their peaks scale as 1/k and 1/k^2, measured once), and only the first piece, from the fixed
+    start, changes otherwise, so the peaks no longer scale as 1/k. The peak ratio r(k) (the
+    larger of speed and square-root acceleration over their limits) is driven to the limit by
+    secant steps on log r against log k, which also go faster (k < 1) where slowing down makes
+    the fixed start's first piece worse; each step builds and bounds the first piece only. Done at
+    r <= 1 + FIT_TOLERANCE, usually in two or three steps; otherwise the k with the least r after
+    ``FIT_STEPS`` (verification, which allows 1e-3, decides).
     """
     T0 = np.asarray(durations, dtype=float)
+    (p0, v0, a0), (p1, v1, a1) = knots[0], knots[1]
+    rest = from_knots(knots[1:], T0[1:]) if len(knots) > 2 else None  # the pieces after the first, at k = 1
+    r_rest = 0.0
+    if rest is not None:
+        vpk, apk = rest.peaks()
+        r_rest = max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)))  # at k: r_rest / k
 
-    def at(k: float) -> tuple[Trajectory, float]:
-        ks = [knots[0]] + [(p, v / k, a / k**2) for p, v, a in knots[1:]]
-        traj = from_knots(ks, T0 * k)
-        vpk, apk = traj.peaks()
-        return traj, max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)))
+    def first(k: float) -> tuple[Trajectory, float]:
+        """The first piece at time scaling ``k`` and the whole trajectory's peak ratio."""
+        c = quintic_coefficients(p0, v0, a0, p1, np.asarray(v1) / k, np.asarray(a1) / k**2, T0[0] * k)
+        piece = Trajectory(np.zeros(1), T0[:1] * k, c[None])
+        vpk, apk = piece.peaks()
+        return piece, max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)), r_rest / k)
 
-    traj, r = at(1.0)
-    best = (r, traj)
+    def whole(k: float, piece: Trajectory) -> Trajectory:
+        return piece if rest is None else piece.then(rest.scaled(k))
+
+    piece, r = first(1.0)
+    best = (r, 0.0, piece)
     lk, lr = 0.0, float(np.log(r))
     slope = -1.0  # d log r / d log k of a plain time scaling: -1 (speed) to -2 (acceleration); then measured
     for _ in range(FIT_STEPS - 1):
         if r <= 1 + FIT_TOLERANCE:
-            return traj
+            return whole(float(np.exp(lk)), piece)
         step = float(np.clip((np.log(FIT_AIM) - lr) / slope, -FIT_MAX_STEP, FIT_MAX_STEP))
         lk_next = float(np.clip(lk + step, np.log(FIT_K_MIN), np.log(FIT_K_MAX)))
         if lk_next == lk:
             break
-        traj, r = at(float(np.exp(lk_next)))
-        best = min(best, (r, traj), key=lambda b: b[0])
+        piece, r = first(float(np.exp(lk_next)))
+        if r < best[0]:
+            best = (r, lk_next, piece)
         lr_next = float(np.log(r))
         slope = (lr_next - lr) / (lk_next - lk)
         lk, lr = lk_next, lr_next
         if abs(slope) < 1e-6:
             break
-    return best[1]  # the least r: the last one when it met the limits (every one before did not)
+    return whole(float(np.exp(best[1])), best[2])  # none met the limits: the least r
