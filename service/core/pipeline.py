@@ -140,6 +140,14 @@ def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> 
     return traj, ver
 
 
+def _polyline_clear(problem: PlanProblem, waypoints: FloatArray) -> bool:
+    """``_polylines_clear`` for one candidate (k, 3) [m]: one distance call on its segments."""
+    if problem.envelope.is_empty:
+        return True
+    pts = _polyline(problem, waypoints)
+    return bool(problem.envelope.segment_distance(pts[:-1], pts[1:]).min() >= problem.clearance)
+
+
 def _polylines_clear(problem: PlanProblem, candidates: list[FloatArray]) -> list[bool]:
     """Whether each polyline start-waypoints-goal keeps the clearance: a cheap screen before a trajectory is built.
 
@@ -164,7 +172,7 @@ def realise(problem: PlanProblem, waypoints: FloatArray) -> Realised | None:
     Smooth corners first (``CORNER_SPEEDS``); see ``_realise_at`` for one corner speed.
     """
     wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
-    if not _polylines_clear(problem, [wps])[0]:
+    if not _polyline_clear(problem, wps):
         return None
     for corner in CORNER_SPEEDS:
         r = _realise_at(problem, wps, corner)
@@ -186,7 +194,7 @@ def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Re
     k = 0
     while k < len(wps):
         fewer = np.delete(wps, k, axis=0)
-        if _polylines_clear(problem, [fewer])[0]:
+        if _polyline_clear(problem, fewer):
             traj, ver = _check(problem, fewer, corner)
             if ver.ok:
                 wps, kept = fewer, (traj, ver)

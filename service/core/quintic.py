@@ -7,6 +7,7 @@ segment. Coefficients are arrays of shape (6, ...) so that one call serves all t
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from .geometry import FloatArray
@@ -23,19 +24,29 @@ def quintic_coefficients(
     The paper prints a4 with ``(3 a0 - a1) T^2``; the correct term is ``(3 a0 - 2 a1) T^2``
     (the matrix form, ``quintic_coefficients_matrix``, is the test oracle).
     """
-    u0, v0, a0, u1, v1, a1 = (np.asarray(x, dtype=float) for x in (u0, v0, a0, u1, v1, a1))
-    d = np.asarray(T, dtype=float)
-    if not (d > 0).all():
-        raise ValueError(f"T: segment duration must be > 0 s, got {d.min()}")
-    h = u1 - u0
-    d2 = d * d
-    d3 = d2 * d
-    out = np.empty((6, *np.broadcast_shapes(h.shape, v0.shape, v1.shape, a0.shape, a1.shape, d.shape)))
-    out[0], out[1], out[2] = u0, v0, 0.5 * a0
-    out[3] = (20 * h - (8 * v1 + 12 * v0) * d - (3 * a0 - a1) * d2) / (2 * d3)
-    out[4] = (-30 * h + (14 * v1 + 16 * v0) * d + (3 * a0 - 2 * a1) * d2) / (2 * d3 * d)
-    out[5] = (12 * h - 6 * (v1 + v0) * d - (a0 - a1) * d2) / (2 * d3 * d2)
-    return out
+    ends = [np.asarray(x, dtype=np.float64) for x in (u0, v0, a0, u1, v1, a1, T)]
+    shape = np.broadcast_shapes(*(x.shape for x in ends))
+    flat = [x.reshape(-1) if x.shape == shape and x.flags.c_contiguous and x.flags.writeable
+            else np.broadcast_to(x, shape).flatten() for x in ends]
+    if not (flat[6] > 0).all():
+        raise ValueError(f"T: segment duration must be > 0 s, got {flat[6].min()}")
+    out = np.empty((6, flat[0].size))
+    _coefficients(*flat, out)
+    return out.reshape((6, *shape))
+
+
+@njit("void(float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:, :])",
+      cache=True)  # compiled at import (or loaded from numba's cache): one pass, where numpy took forty operations
+def _coefficients(u0, v0, a0, u1, v1, a1, d, out):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
+    """The closed form of ``quintic_coefficients`` for each element of the flattened ends, into ``out`` (6, n)."""
+    for i in range(u0.shape[0]):
+        h, t = u1[i] - u0[i], d[i]
+        t2 = t * t
+        t3 = t2 * t
+        out[0, i], out[1, i], out[2, i] = u0[i], v0[i], 0.5 * a0[i]
+        out[3, i] = (20 * h - (8 * v1[i] + 12 * v0[i]) * t - (3 * a0[i] - a1[i]) * t2) / (2 * t3)
+        out[4, i] = (-30 * h + (14 * v1[i] + 16 * v0[i]) * t + (3 * a0[i] - 2 * a1[i]) * t2) / (2 * t3 * t)
+        out[5, i] = (12 * h - 6 * (v1[i] + v0[i]) * t - (a0[i] - a1[i]) * t2) / (2 * t3 * t2)
 
 
 def boundary_matrix(ti: float, tj: float) -> FloatArray:
