@@ -176,7 +176,7 @@ def _ompl_section(r: dict | None) -> list[str]:
         "",
         f"Median OMPL path length over ours on the same scenario: {r['length_ratio']:.3f}. Our search's p50 is "
         f"{ratio:.2f}x OMPL's. OMPL calls the Python validity checker once per state (thousands per query), which "
-        "dominates its time; our search evaluates the whole lattice in one vectorised call.",
+        "dominates its time; our search is compiled A*, with the distances of the nodes it reaches only.",
         "",
     ]
     return lines

@@ -117,20 +117,35 @@ def _seg_seg(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):  # typ
     return s, t, np.sqrt(x * x + y * y + z * z)
 
 
+@njit(cache=True, inline="always")
+def point_capsules_min(px, py, pz, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN201
+    """Least surface distance [m] from the point (px, py, pz) to capsules ``a``-``b`` (m, 3), ``r`` (m,): compiled."""
+    best = np.inf
+    for j in range(a.shape[0]):
+        abx, aby, abz = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1], b[j, 2] - a[j, 2]
+        apx, apy, apz = px - a[j, 0], py - a[j, 1], pz - a[j, 2]
+        ab2 = abx * abx + aby * aby + abz * abz
+        t = min(max((apx * abx + apy * aby + apz * abz) / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
+        x, y, z = apx - t * abx, apy - t * aby, apz - t * abz
+        best = min(best, np.sqrt(x * x + y * y + z * z) - r[j])
+    return best
+
+
+@njit(cache=True, inline="always")
+def segment_capsules_min(px, py, pz, qx, qy, qz, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN201, PLR0913
+    """Least surface distance [m] from the segment p-q to capsules ``a``-``b`` (m, 3), ``r`` (m,): compiled."""
+    best = np.inf
+    for j in range(a.shape[0]):
+        d = _seg_seg(px, py, pz, qx, qy, qz, a[j, 0], a[j, 1], a[j, 2], b[j, 0], b[j, 1], b[j, 2])[2] - r[j]
+        best = min(best, d)
+    return best
+
+
 @njit("float64[:](float64[:, :], float64[:, :], float64[:, :], float64[:])", cache=True)
 def _min_point_capsules(p, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
     out = np.empty(p.shape[0])
     for i in range(p.shape[0]):
-        best = np.inf
-        for j in range(a.shape[0]):
-            abx, aby, abz = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1], b[j, 2] - a[j, 2]
-            apx, apy, apz = p[i, 0] - a[j, 0], p[i, 1] - a[j, 1], p[i, 2] - a[j, 2]
-            ab2 = abx * abx + aby * aby + abz * abz
-            t = min(max((apx * abx + apy * aby + apz * abz) / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
-            x, y, z = apx - t * abx, apy - t * aby, apz - t * abz
-            d = np.sqrt(x * x + y * y + z * z) - r[j]
-            best = min(best, d)
-        out[i] = best
+        out[i] = point_capsules_min(p[i, 0], p[i, 1], p[i, 2], a, b, r)
     return out
 
 
@@ -138,12 +153,7 @@ def _min_point_capsules(p, a, b, r):  # type: ignore[no-untyped-def]  # noqa: AN
 def _min_segment_capsules(p, q, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
     out = np.empty(p.shape[0])
     for i in range(p.shape[0]):
-        best = np.inf
-        for j in range(a.shape[0]):
-            d = _seg_seg(p[i, 0], p[i, 1], p[i, 2], q[i, 0], q[i, 1], q[i, 2],
-                         a[j, 0], a[j, 1], a[j, 2], b[j, 0], b[j, 1], b[j, 2])[2] - r[j]
-            best = min(best, d)
-        out[i] = best
+        out[i] = segment_capsules_min(p[i, 0], p[i, 1], p[i, 2], q[i, 0], q[i, 1], q[i, 2], a, b, r)
     return out
 
 

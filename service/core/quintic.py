@@ -31,7 +31,7 @@ def quintic_coefficients(
     if not (flat[6] > 0).all():
         raise ValueError(f"T: segment duration must be > 0 s, got {flat[6].min()}")
     out = np.empty((6, flat[0].size))
-    _coefficients(*flat, out)
+    _coefficients(flat[0], flat[1], flat[2], flat[3], flat[4], flat[5], flat[6], out)
     return out.reshape((6, *shape))
 
 
