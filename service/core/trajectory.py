@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from . import bernstein
@@ -43,18 +44,26 @@ RAMP_PEAK_FACTOR = 1.5  # peak acceleration of a smoothstep ramp = 1.5 dv / T [-
 PEAK_RTOL = 1e-5  # relative tightness of the certified peak bounds [-]
 _GAUSS_S, _GAUSS_W = np.polynomial.legendre.leggauss(16)  # path-length quadrature on [-1, 1] per segment
 _DERIV1 = np.arange(1.0, 6.0)  # d/dt t^i = i t^(i-1), i = 1..5
-_DERIV2 = np.array([2.0, 6.0, 12.0, 20.0])  # d2/dt2 t^i = i (i-1) t^(i-2), i = 2..5
 STATIONARY_DURATION = 0.01  # duration of a move whose start is its goal [s]
 
 
-def _powers(t: FloatArray) -> FloatArray:
-    """Columns t^0..t^5 of local times ``t`` (n,)."""
-    P = np.empty((len(t), 6))
-    P[:, 0] = 1.0
-    P[:, 1] = t
-    for i in range(2, 6):
-        np.multiply(P[:, i - 1], t, out=P[:, i])
-    return P
+@njit("UniTuple(float64[:, :], 3)(float64[:], float64[:], float64[:, :, :], float64[:], float64)", cache=True)
+def _evaluate(t0, T, coeffs, t, duration):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
+    """Position, velocity, acceleration (n, 3) at times ``t`` (n,) clamped to [0, duration], compiled (Horner)."""
+    n, m = t.shape[0], T.shape[0]
+    p, v, a = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for i in range(n):
+        ti = min(max(t[i], 0.0), duration)
+        k = np.searchsorted(t0, ti, side="right") - 1
+        k = min(max(k, 0), m - 1)
+        x = ti - t0[k]
+        for e in range(3):
+            c0, c1, c2, c3, c4, c5 = coeffs[k, 0, e], coeffs[k, 1, e], coeffs[k, 2, e], coeffs[k, 3, e], \
+                coeffs[k, 4, e], coeffs[k, 5, e]
+            p[i, e] = ((((c5 * x + c4) * x + c3) * x + c2) * x + c1) * x + c0
+            v[i, e] = (((5.0 * c5 * x + 4.0 * c4) * x + 3.0 * c3) * x + 2.0 * c2) * x + c1
+            a[i, e] = ((20.0 * c5 * x + 12.0 * c4) * x + 6.0 * c3) * x + 2.0 * c2
+    return p, v, a
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
@@ -80,28 +89,12 @@ class Trajectory:
         """
         if isinstance(t, float | int):
             return self._at(float(t))
-        tt = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
-        tt = np.atleast_1d(tt)
-        p = np.empty((len(tt), 3))
-        v = np.empty((len(tt), 3))
-        a = np.empty((len(tt), 3))
-        if np.all(tt[1:] >= tt[:-1]):
-            # Sorted times: each segment owns one contiguous block.
-            bounds = np.searchsorted(tt, self.t0[1:], side="left")
-            starts = np.concatenate([[0], bounds])
-            ends = np.concatenate([bounds, [len(tt)]])
-            blocks = [(k, slice(lo, hi)) for k, (lo, hi) in enumerate(zip(starts, ends, strict=True)) if hi > lo]
-        else:
-            idx = np.clip(np.searchsorted(self.t0, tt, side="right") - 1, 0, len(self.T) - 1)
-            blocks = [(k, np.flatnonzero(idx == k)) for k in np.unique(idx)]  # type: ignore[misc]
-        for k, rows in blocks:
-            local = tt[rows] - self.t0[k]
-            P = _powers(local)
-            c = self.coeffs[k]
-            p[rows] = P @ c
-            v[rows] = P[:, :5] @ (c[1:] * _DERIV1[:, None])
-            a[rows] = P[:, :4] @ (c[2:] * _DERIV2[:, None])
+        flat = np.require(np.atleast_1d(tt).reshape(-1), dtype=np.float64, requirements=["C", "W"])
+        t0, T, coeffs = (np.require(x, dtype=np.float64, requirements=["C", "W"])
+                         for x in (self.t0, self.T, self.coeffs))
+        p, v, a = _evaluate(t0, T, coeffs, flat, self.duration)
         if scalar:
             return p[0], v[0], a[0]
         return p, v, a

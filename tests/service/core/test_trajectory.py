@@ -137,3 +137,17 @@ def test_a_replan_in_motion_is_fitted_to_the_limits_not_over_them():
         vpk, apk = traj.peaks()
         over += vpk > 0.25 * 1.001 or apk > 0.5 * 1.001
     assert over <= 8, over
+
+
+def test_times_in_any_order_and_outside_the_span_evaluate_as_one_at_a_time():
+    """The compiled evaluation of many times against the control loop's one-time path (Horner in Python)."""
+    rng = np.random.default_rng(4)
+    traj = via_points(rng.uniform(0.0, 0.6, (4, 3)), start_velocity=[0.1, 0.0, -0.05],
+                      start_acceleration=[0.0, 0.2, 0.0])
+    t = np.concatenate([rng.uniform(-0.5, traj.duration + 0.5, 40), traj.t0, [traj.duration]])
+    p, v, a = traj.at_time(t)
+    for k, tk in enumerate(t):
+        one = traj.at_time(float(tk))
+        np.testing.assert_allclose(np.stack([p[k], v[k], a[k]]), np.stack(one), atol=1e-12)
+    assert p.shape == v.shape == a.shape == (len(t), 3)
+    assert traj.at_time(np.float64(0.2))[0].shape == (3,)
