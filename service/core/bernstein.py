@@ -157,8 +157,11 @@ def _max_norm(ctrl, left, right, rtol, limit, decide, max_depth, max_pieces):  #
 
 @njit("UniTuple(float64, 2)(float64[:, :, :], float64[:], float64[:, :], float64[:, :], float64[:, :], float64[:, :], "
       "float64[:, :], float64, int64, int64)", cache=True)
-def _quintic_peaks(coeffs, T, to_bernstein, left4, right4, left3, right3, rtol, max_depth, max_pieces):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913, E501
-    """``quintic_peaks``, compiled: each piece's control points, its derivatives', then ``_max_norm`` of both."""
+def quintic_peaks_kernel(coeffs, T, to_bernstein, left4, right4, left3, right3, rtol, max_depth, max_pieces):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913, E501
+    """``quintic_peaks``, compiled: each piece's control points, its derivatives', then ``_max_norm`` of both.
+
+    Callable from other compiled code (``trajectory``'s fit) with ``bernstein_matrices()``.
+    """
     m = coeffs.shape[0]
     vel = np.empty((m, 5, 3))
     acc = np.empty((m, 4, 3))
@@ -181,6 +184,13 @@ def _quintic_peaks(coeffs, T, to_bernstein, left4, right4, left3, right3, rtol, 
     return v, a
 
 
+def bernstein_matrices() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The matrices ``quintic_peaks_kernel`` takes: power-to-Bernstein of degree 5, left and right halves of 4 and 3."""
+    _, left4, right4 = _matrices(4)
+    _, left3, right3 = _matrices(3)
+    return _matrices(5)[0], left4, right4, left3, right3
+
+
 def quintic_peaks(coeffs: FloatArray, T: FloatArray, rtol: float = 1e-5) -> tuple[float, float]:
     """Certified peak speed and acceleration norm of quintic pieces (power coefficients (m, 6, 3) on [0, T] (m,)).
 
@@ -188,9 +198,7 @@ def quintic_peaks(coeffs: FloatArray, T: FloatArray, rtol: float = 1e-5) -> tupl
     """
     c = np.require(coeffs, dtype=np.float64, requirements=["C", "W"])
     t = np.require(T, dtype=np.float64, requirements=["C", "W"])
-    to_b, left4, right4 = _matrices(4)
-    _, left3, right3 = _matrices(3)
-    return _quintic_peaks(c, t, _matrices(5)[0], left4, right4, left3, right3, float(rtol), MAX_DEPTH, MAX_PIECES)
+    return quintic_peaks_kernel(c, t, *bernstein_matrices(), float(rtol), MAX_DEPTH, MAX_PIECES)
 
 
 def within_box(ctrl: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> bool:

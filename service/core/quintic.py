@@ -31,14 +31,17 @@ def quintic_coefficients(
     if not (flat[6] > 0).all():
         raise ValueError(f"T: segment duration must be > 0 s, got {flat[6].min()}")
     out = np.empty((6, flat[0].size))
-    _coefficients(flat[0], flat[1], flat[2], flat[3], flat[4], flat[5], flat[6], out)
+    coefficients_into(flat[0], flat[1], flat[2], flat[3], flat[4], flat[5], flat[6], out)
     return out.reshape((6, *shape))
 
 
 @njit("void(float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:, :])",
       cache=True)  # compiled at import (or loaded from numba's cache): one pass, where numpy took forty operations
-def _coefficients(u0, v0, a0, u1, v1, a1, d, out):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
-    """The closed form of ``quintic_coefficients`` for each element of the flattened ends, into ``out`` (6, n)."""
+def coefficients_into(u0, v0, a0, u1, v1, a1, d, out):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
+    """The closed form of ``quintic_coefficients`` for each element of the flattened ends, into ``out`` (6, n).
+
+    Compiled; callable from other compiled code (``trajectory``'s fit).
+    """
     for i in range(u0.shape[0]):
         h, t = u1[i] - u0[i], d[i]
         t2 = t * t

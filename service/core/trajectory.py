@@ -28,8 +28,9 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from . import bernstein
+from .bernstein import quintic_peaks_kernel
 from .geometry import FloatArray, vector_norm
-from .quintic import quintic_coefficients
+from .quintic import coefficients_into, quintic_coefficients
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
 DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
@@ -346,33 +347,50 @@ def fit_from_state(
         vpk, apk = rest.peaks()
         r_rest = max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)))  # at k: r_rest / k
 
-    def first(k: float) -> tuple[Trajectory, float]:
-        """The first piece at time scaling ``k`` and the whole trajectory's peak ratio."""
-        c = quintic_coefficients(p0, v0, a0, p1, np.asarray(v1) / k, np.asarray(a1) / k**2, T0[0] * k)
-        piece = Trajectory(np.zeros(1), T0[:1] * k, c[None])
-        vpk, apk = piece.peaks()
-        return piece, max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)), r_rest / k)
+    ends = [np.require(x, dtype=np.float64, requirements=["C", "W"]) for x in (p0, v0, a0, p1, v1, a1)]
+    to_b, l4, r4, l3, r3 = bernstein.bernstein_matrices()
+    lk = _fit_log_scaling(ends[0], ends[1], ends[2], ends[3], ends[4], ends[5], float(T0[0]), r_rest,
+                          float(max_speed), float(max_acceleration), to_b, l4, r4, l3, r3)
+    k = float(np.exp(lk))
+    piece = Trajectory(np.zeros(1), T0[:1] * k,
+                       quintic_coefficients(p0, v0, a0, p1, ends[4] / k, ends[5] / k**2, T0[0] * k)[None])
+    return piece if rest is None else piece.then(rest.scaled(k))
 
-    def whole(k: float, piece: Trajectory) -> Trajectory:
-        return piece if rest is None else piece.then(rest.scaled(k))
 
-    piece, r = first(1.0)
-    best = (r, 0.0, piece)
-    lk, lr = 0.0, float(np.log(r))
+_FIT_SIGNATURE = "float64[:], " * 6 + "float64, " * 4  # the ends (3,) each; t, r_rest, vmax, amax
+_MATRICES = "float64[:, :], float64[:, :], float64[:, :], float64[:, :], float64[:, :]"
+
+
+@njit(f"float64({_FIT_SIGNATURE}float64, {_MATRICES})", cache=True)
+def _first_ratio(p0, v0, a0, p1, v1, a1, t, k, r_rest, vmax, amax, to_b, l4, r4, l3, r3):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913, E501
+    """The peak ratio of the fit at time scaling ``k``: its first piece's, or the rest's ``r_rest / k``."""
+    out = np.empty((6, 3))
+    coefficients_into(p0, v0, a0, p1, v1 / k, a1 / (k * k), np.full(3, t * k), out)
+    vpk, apk = quintic_peaks_kernel(out.reshape(1, 6, 3), np.full(1, t * k), to_b, l4, r4, l3, r3, PEAK_RTOL,
+                                    bernstein.MAX_DEPTH, bernstein.MAX_PIECES)
+    return max(vpk / vmax, np.sqrt(apk / amax), r_rest / k)
+
+
+@njit(f"float64({_FIT_SIGNATURE}{_MATRICES})", cache=True)
+def _fit_log_scaling(p0, v0, a0, p1, v1, a1, t, r_rest, vmax, amax, to_b, l4, r4, l3, r3):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913, E501
+    """``fit_from_state``'s secant steps, compiled: log k of the time scaling chosen."""
+    r = _first_ratio(p0, v0, a0, p1, v1, a1, t, 1.0, r_rest, vmax, amax, to_b, l4, r4, l3, r3)
+    best_r, best_lk = r, 0.0
+    lk, lr = 0.0, np.log(r)
     slope = -1.0  # d log r / d log k of a plain time scaling: -1 (speed) to -2 (acceleration); then measured
     for _ in range(FIT_STEPS - 1):
         if r <= 1 + FIT_TOLERANCE:
-            return whole(float(np.exp(lk)), piece)
-        step = float(np.clip((np.log(FIT_AIM) - lr) / slope, -FIT_MAX_STEP, FIT_MAX_STEP))
-        lk_next = float(np.clip(lk + step, np.log(FIT_K_MIN), np.log(FIT_K_MAX)))
+            return lk
+        step = min(max((np.log(FIT_AIM) - lr) / slope, -FIT_MAX_STEP), FIT_MAX_STEP)
+        lk_next = min(max(lk + step, np.log(FIT_K_MIN)), np.log(FIT_K_MAX))
         if lk_next == lk:
             break
-        piece, r = first(float(np.exp(lk_next)))
-        if r < best[0]:
-            best = (r, lk_next, piece)
-        lr_next = float(np.log(r))
+        r = _first_ratio(p0, v0, a0, p1, v1, a1, t, np.exp(lk_next), r_rest, vmax, amax, to_b, l4, r4, l3, r3)
+        if r < best_r:
+            best_r, best_lk = r, lk_next
+        lr_next = np.log(r)
         slope = (lr_next - lr) / (lk_next - lk)
         lk, lr = lk_next, lr_next
         if abs(slope) < 1e-6:
             break
-    return whole(float(np.exp(best[1])), best[2])  # none met the limits: the least r
+    return best_lk  # none met the limits: the least r
