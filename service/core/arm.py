@@ -9,7 +9,7 @@
   change times the largest distance of the arm beyond it from its axis), halving an interval
   where the bound does not decide, as the tool's verification does with its Bernstein pieces. The bound assumes each
   joint moves monotonically across the smallest interval (1 cm of tool travel or less).
-* Speed: the speed the separation monitoring will allow at each sample (``ssm.allowed_speed``
+* Speed: the speed the separation monitoring will allow at each sample (``ssm.allowed_speeds``
   for the predicted separation, in the direction the arm's closest point moves), and so the
   speed override the monitor will apply and the predicted time to the goal.
 * Posture: ``choose_posture`` picks, among a few postures of the elbow, the one that keeps the
@@ -37,7 +37,7 @@ from .kinematics import (
     moving_link_capsules,
     tool_position,
 )
-from .ssm import SsmParameters, allowed_speed
+from .ssm import SsmParameters, allowed_speeds
 from .trajectory import Trajectory
 
 HOME_POSTURE = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0])  # the posture of the plain IK [rad]
@@ -217,7 +217,7 @@ def predict_speed(traj: Trajectory, path: ArmPath, envelope: Envelope, reaction_
 
     At each sample: the separation less ``band`` (what the person can close between two
     updates), the share of the arm's closest point's motion towards the person, the speed
-    allowed (``ssm.allowed_speed``), and the override = allowed / the arm's fastest relevant
+    allowed (``ssm.allowed_speeds``), and the override = allowed / the arm's fastest relevant
     speed (the tool's, or the closest point's when it is faster), capped at 1.
     """
     if envelope.is_empty:
@@ -243,14 +243,12 @@ def _prediction(tau: FloatArray, separation: FloatArray, towards: FloatArray, v_
     At each sample the speed allowed for ``separation`` [m] with ``towards`` [-] of the motion at the
     person, and the override = allowed / ``v_r`` [m/s], capped at 1.
     """
+    allowed = allowed_speeds(separation, reaction_time, sensing_z, params, towards, measured_speed)
+    slowed = v_r > allowed
     override = np.ones(len(tau))
-    stops_at = None
-    for k in range(len(tau)):
-        allowed = allowed_speed(float(separation[k]), reaction_time, sensing_z, params, towards=float(towards[k]),
-                                measured_speed=measured_speed)
-        if allowed < CREEP_SPEED and v_r[k] > allowed and stops_at is None and k < len(tau) - 1:
-            stops_at = float(tau[k])
-        override[k] = 1.0 if v_r[k] <= allowed else allowed / v_r[k]
+    np.divide(allowed, v_r, out=override, where=slowed)
+    stops = np.flatnonzero((allowed[:-1] < CREEP_SPEED) & slowed[:-1])  # the goal itself is no stop
+    stops_at = float(tau[stops[0]]) if len(stops) else None
     if stops_at is not None:
         return SpeedPrediction(float("inf"), stops_at, float(np.min(override)))
     mean = 0.5 * (override[:-1] + override[1:])

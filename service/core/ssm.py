@@ -34,6 +34,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 # The intrusion distance: the part of the body the envelope does not model. The service's monitored
 # envelope has a hand sphere at each wrist whose radius and C together reach as far as the largest hand
 # (``envelope.hand_sphere_radius``); C also covers the arm capsules' fit to a real forearm. Configurable.
@@ -160,3 +163,29 @@ def _iso_allowed(separation: float, reaction_time: float, sensing_uncertainty: f
     if qa < 1e-12:
         return slack / qb
     return (-qb + math.sqrt(qb * qb + 4 * qa * slack)) / (2 * qa)
+
+
+def allowed_speeds(separation: ArrayLike, reaction_time: float, sensing_uncertainty: float, p: SsmParameters,
+                   towards: ArrayLike = 1.0, measured_speed: float | None = None) -> NDArray[np.float64]:
+    """``allowed_speed`` for many separations [m] (and shares ``towards``) at once, in array operations [m/s].
+
+    The same formulas, operation for operation (a test holds the two equal); the whole-arm speed
+    prediction asks it at every sample of every candidate.
+    """
+    sep = np.asarray(separation, dtype=float)
+    c = np.broadcast_to(np.clip(np.asarray(towards, dtype=float), 0.0, 1.0), sep.shape)
+    a = p.stop_deceleration
+    if measured_speed is None:
+        v_h = np.where(sep < p.near_distance, p.human_speed_near, p.human_speed)
+        slack = sep - (v_h * reaction_time + p.intrusion + sensing_uncertainty + p.robot_uncertainty)
+        qa, qb = c / (2 * a), v_h / a + c * reaction_time
+    else:
+        a_h, v_m = p.human_acceleration, max(float(measured_speed), 0.0)
+        slack = sep - (v_m * reaction_time + 0.5 * a_h * reaction_time**2 + p.intrusion + sensing_uncertainty
+                       + p.robot_uncertainty)
+        qa = c / (2 * a) + a_h / (2 * a * a)
+        qb = np.full(sep.shape, v_m / a + a_h * reaction_time / a) + c * reaction_time
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.where(qa < 1e-12, slack / qb, (-qb + np.sqrt(qb * qb + 4 * qa * slack)) / (2 * qa))
+    out = np.where(slack <= 0.0, 0.0, root)
+    return np.asarray(np.where(np.isfinite(sep), out, np.inf))

@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from service.core.ssm import SsmParameters, allowed_speed, protective_separation
+from service.core.ssm import SsmParameters, allowed_speed, allowed_speeds, protective_separation
 
 P = SsmParameters()
 
@@ -92,3 +93,17 @@ def test_allowed_speed_inverts_sp_with_a_measured_speed(separation, t_r, v_m, to
     else:
         assert math.isclose(protective_separation(v, t_r, 0.02, p, towards, measured_speed=v_m).total, separation,
                             abs_tol=1e-9)
+
+
+@pytest.mark.parametrize("measured_speed", [None, 0.0, 0.7])
+def test_allowed_speeds_for_arrays_equal_allowed_speed_one_at_a_time(measured_speed):
+    rng = np.random.default_rng(5)
+    sep = np.concatenate([rng.uniform(-0.1, 1.5, 500), [np.inf, 0.5, 0.0]])
+    towards = rng.uniform(-0.2, 1.2, len(sep))
+    towards[:20] = 0.0  # moving away: the linear case
+    p = SsmParameters()
+    many = allowed_speeds(sep, 0.03, 0.02, p, towards, measured_speed)
+    one = [allowed_speed(float(s), 0.03, 0.02, p, towards=float(c), measured_speed=measured_speed)
+           for s, c in zip(sep, towards, strict=True)]
+    np.testing.assert_array_equal(many, one)
+    assert (many == 0.0).any() and np.isinf(many[-3])
