@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from .envelope import Envelope
-from .geometry import FloatArray, point_segment_distance
+from .geometry import FloatArray, kernel_array, point_segment_distance
 
 MAX_DEPTH = 12  # halvings of a piece before a bound is given up on (it stays conservative: a refusal) [-]
 MAX_PIECES = 4096  # open pieces per level before refinement stops (the bound stays conservative) [-]
@@ -196,8 +196,8 @@ def quintic_peaks(coeffs: FloatArray, T: FloatArray, rtol: float = 1e-5) -> tupl
 
     What ``max_norm`` of ``derivative`` of ``control_points`` gives (the upper bounds), in one compiled call.
     """
-    c = np.require(coeffs, dtype=np.float64, requirements=["C", "W"])
-    t = np.require(T, dtype=np.float64, requirements=["C", "W"])
+    c = kernel_array(coeffs)
+    t = kernel_array(T)
     return quintic_peaks_kernel(c, t, *bernstein_matrices(), float(rtol), MAX_DEPTH, MAX_PIECES)
 
 

@@ -211,9 +211,21 @@ def nearest_capsule_pairs(a1: FloatArray, b1: FloatArray, r1: FloatArray, a2: Fl
     return _nearest_capsule_pairs(_c(a1), _c(b1), _c(r1), _rows(a2), _rows(b2), _c(r2))
 
 
-def _c(x: ArrayLike) -> FloatArray:
-    """``x`` as a C-contiguous, writeable float64 array (the kernels' typed signatures), copied only if need be."""
+_F64 = np.dtype(np.float64)
+
+
+def kernel_array(x: ArrayLike) -> FloatArray:
+    """``x`` as a C-contiguous, writeable float64 array, as the compiled kernels' typed signatures take it.
+
+    Copied only if need be (a broadcast view, say); one that already is comes back as it is, at
+    a fraction of what ``np.require`` costs.
+    """
+    if isinstance(x, np.ndarray) and x.dtype == _F64 and x.flags.c_contiguous and x.flags.writeable:
+        return x
     return np.require(x, dtype=np.float64, requirements=["C", "W"])
+
+
+_c = kernel_array
 
 
 def _rows(x: ArrayLike) -> FloatArray:

@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from .envelope import Envelope
-from .geometry import FloatArray, point_capsules_min, segment_capsules_min
+from .geometry import FloatArray, kernel_array, point_capsules_min, segment_capsules_min
 from .grid import Grid
 
 LATTICE_DIVISIONS = 4  # lattice pitch = grid pitch / LATTICE_DIVISIONS [-]
@@ -119,7 +119,7 @@ def lattice_path(start: FloatArray, goal: FloatArray, envelope: Envelope, cleara
         joins.append((near.astype(np.int64), np.linalg.norm(lat.nodes[near] - p, axis=1)))
     goal_join = np.full(n, np.inf)
     goal_join[joins[1][0]] = joins[1][1]
-    c = [np.require(x, dtype=np.float64, requirements=["C", "W"]) for x in (goal, envelope.a, envelope.b,
+    c = [kernel_array(x) for x in (goal, envelope.a, envelope.b,
                                                                               envelope.radius)]
     pred = _astar(lat.nodes, lat.counts, lat.pitch, d_node, need, joins[0][0], joins[0][1], goal_join, *c)
     if pred[n + 1] < 0:

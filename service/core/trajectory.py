@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 
 from . import bernstein
 from .bernstein import quintic_peaks_kernel
-from .geometry import FloatArray, vector_norm
+from .geometry import FloatArray, kernel_array, vector_norm
 from .quintic import coefficients_into, quintic_coefficients
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
@@ -92,8 +92,8 @@ class Trajectory:
             return self._at(float(t))
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
-        flat = np.require(np.atleast_1d(tt).reshape(-1), dtype=np.float64, requirements=["C", "W"])
-        t0, T, coeffs = (np.require(x, dtype=np.float64, requirements=["C", "W"])
+        flat = kernel_array(np.atleast_1d(tt).reshape(-1))
+        t0, T, coeffs = (kernel_array(x)
                          for x in (self.t0, self.T, self.coeffs))
         p, v, a = _evaluate(t0, T, coeffs, flat, self.duration)
         if scalar:
@@ -347,7 +347,7 @@ def fit_from_state(
         vpk, apk = rest.peaks()
         r_rest = max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)))  # at k: r_rest / k
 
-    ends = [np.require(x, dtype=np.float64, requirements=["C", "W"]) for x in (p0, v0, a0, p1, v1, a1)]
+    ends = [kernel_array(x) for x in (p0, v0, a0, p1, v1, a1)]
     to_b, l4, r4, l3, r3 = bernstein.bernstein_matrices()
     lk = _fit_log_scaling(ends[0], ends[1], ends[2], ends[3], ends[4], ends[5], float(T0[0]), r_rest,
                           float(max_speed), float(max_acceleration), to_b, l4, r4, l3, r3)
