@@ -2,9 +2,10 @@
 
 The tool's planner (``pipeline.plan``: direct, the learned proposals, search) makes a candidate
 at the requested clearance and, when that one would be slowed by the separation monitoring,
-the learned proposals others at larger clearances (detours farther from the person; the
-search, slower, is the first candidate's fallback only; when the first finds no plan, none is
-asked for, as a detour keeps the requested clearance too); a detour whose clearance the first
+the learned proposals others at larger clearances (detours farther from the person, each from
+the first ``DETOUR_PROPOSALS`` proposals; the search, slower, is the first candidate's fallback
+only; when the first finds no plan, none is asked for, as a detour keeps the requested
+clearance too); a detour whose clearance the first
 candidate keeps itself is not asked for (the proposals would give that path back), and a
 candidate whose trajectory was judged before is not judged again. Each gets the posture that
 keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
@@ -19,6 +20,7 @@ not predicted at all. The winner's whole arm is certified between the samples to
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -39,6 +41,7 @@ from .pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 from .ssm import SsmParameters
 
 DETOURS = (0.0, 0.08, 0.16)  # extra tool clearance of the candidates [m]
+DETOUR_PROPOSALS = 2  # the learned proposals a detour tries (as ``auto`` before its search; a detour has no search) [-]
 DETOUR_WORTH = 0.15  # detours are tried when the monitor is predicted to make a candidate this much slower [-]
 # No link of a planned arm touches the person (certified); how near it may come while moving is the monitor's
 # to say (S_p, at least 0.14 m standing here), and the speed prediction counts where it would stop the arm.
@@ -117,6 +120,13 @@ class ArmPlan:
         return None if self.path is None else self.path.schedule
 
 
+def _first_proposals(proposer: WaypointProposer | None) -> WaypointProposer | None:
+    """``proposer`` cut to its first ``DETOUR_PROPOSALS`` proposals."""
+    if proposer is None:
+        return None
+    return lambda problem: itertools.islice(proposer(problem), DETOUR_PROPOSALS)
+
+
 def _progress(c: tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]) -> tuple[float, float]:
     """Sort key: finite predicted time first and shortest; then, for plans that stop, the farthest stop."""
     cand = c[0]
@@ -144,7 +154,8 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
         if detour > 0.0 and first is not None and first.verification is not None and \
                 first.verification.clearance_bound >= clearance:
             continue  # the first candidate keeps this clearance itself: no path farther from the person to ask for
-        result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp", proposer)
+        result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp",
+                      proposer if detour == 0.0 else _first_proposals(proposer))
         first = first if first is not None else result
         if not result.ok or result.trajectory is None:
             rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),

@@ -15,7 +15,7 @@ from service.core.arm import (
     predict_speed,
     standing_posture,
 )
-from service.core.arm_plan import DETOURS, ArmProblem, plan_arm
+from service.core.arm_plan import DETOUR_PROPOSALS, DETOURS, ArmProblem, plan_arm
 from service.core.envelope import Envelope, build_envelope
 from service.core.geometry import closest_points_segments
 from service.core.kinematics import link_capsules, tool_position
@@ -221,3 +221,25 @@ def test_no_detour_is_asked_for_when_the_first_candidate_finds_no_path() -> None
     assert not result.ok
     assert [c.detour for c in result.candidates] == [0.0]
     assert proposer.calls == 1  # the first candidate's own proposals (auto), no detour's
+
+
+def test_a_detour_tries_only_the_first_proposals() -> None:
+    """Detours (the model asked at a larger clearance) draw at most DETOUR_PROPOSALS of its proposals each."""
+    start, goal = np.array([0.1, 0.25, 0.3]), np.array([0.5, 0.25, 0.3])
+    person = {"head": (0.3, 1.1, 0.4), "left_wrist": (0.3, 0.6, 0.3), "right_wrist": (0.05, 1.1, 0.15)}
+    env = build_envelope(person, hand_radius=HAND)
+    seed, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
+    arm = ArmProblem(seed=seed, posture=HOME_POSTURE, body=env, reaction_time=0.03, sensing_z=0.02,
+                     measured_speed=0.0)
+    drawn: dict[float, int] = {}
+
+    def into_the_hand(problem: PlanProblem):  # noqa: ANN202 - endless proposals through the hand, never verifying
+        while True:
+            drawn[problem.clearance] = drawn.get(problem.clearance, 0) + 1
+            yield np.array([[0.3, 0.6, 0.3]])
+
+    result = plan_arm(PlanProblem(start, goal, env), arm, into_the_hand)
+    assert result.ok and result.planner == "direct"  # the first candidate, slowed, and no detour planned
+    asked = [c.detour for c in result.candidates if c.detour > 0.0]
+    assert asked and len(drawn) == len(asked), (result.candidates, drawn)  # at least one detour was asked for
+    assert all(n == DETOUR_PROPOSALS for n in drawn.values()), drawn
