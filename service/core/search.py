@@ -98,10 +98,10 @@ def lattice_path(start: FloatArray, goal: FloatArray, envelope: Envelope, cleara
     The graph of the module docstring, searched by A* (``_astar``) with the node distances and
     edge checks made lazily; ``start`` and ``goal`` keep ``clearance`` (``search_path`` checks).
     """
-    d_start = float(envelope.distance(start))
-    d_goal = float(envelope.distance(goal))
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
+    d_start = float(envelope.distance(start))
+    d_goal = float(envelope.distance(goal))
     lat = build_lattice(grid)
     need = clearance + margin
     n = len(lat.nodes)
@@ -119,8 +119,7 @@ def lattice_path(start: FloatArray, goal: FloatArray, envelope: Envelope, cleara
         joins.append((near.astype(np.int64), np.linalg.norm(lat.nodes[near] - p, axis=1)))
     goal_join = np.full(n, np.inf)
     goal_join[joins[1][0]] = joins[1][1]
-    c = [kernel_array(x) for x in (goal, envelope.a, envelope.b,
-                                                                              envelope.radius)]
+    c = [kernel_array(x) for x in (goal, envelope.a, envelope.b, envelope.radius)]
     pred = _astar(lat.nodes, lat.counts, lat.pitch, d_node, need, joins[0][0], joins[0][1], goal_join, *c)
     if pred[n + 1] < 0:
         return None
