@@ -29,69 +29,35 @@ def vector_norm(v: ArrayLike) -> float:
     return math.sqrt(float(x.dot(x)))
 
 
-# The two kernels are numpy generalised ufuncs compiled by numba: they broadcast over the
-# leading axes like numpy arithmetic (the last axis is the 3 coordinates), and one call on
-# the few segments and capsules of a plan costs a few microseconds, where the same
-# arithmetic as numpy array expressions costs tens (it is dispatch, not arithmetic). They
-# are compiled when this module is first imported, then loaded from numba's cache.
+# Each distance is one scalar kernel (``_point_seg``, ``_seg_seg``, compiled and inlined where
+# they are called), used by two kinds of callers. The generalised ufuncs broadcast over the
+# leading axes like numpy arithmetic (the last axis is the 3 coordinates): one call on the
+# few segments and capsules of a plan costs a few microseconds, where the same arithmetic as
+# numpy array expressions costs tens (it is dispatch, not arithmetic). The set kernels below
+# take one batch against all the capsules of a set (the envelope) and keep the least surface
+# distance per item in one pass, with no (n, m) temporaries. All are compiled when this module
+# is first imported, then loaded from numba's cache.
 
 
-@guvectorize(["void(float64[:], float64[:], float64[:], float64[:])"], "(k),(k),(k)->()", cache=True)
-def _point_segment(p, a, b, out):  # type: ignore[no-untyped-def]  # noqa: ANN001
-    ab2 = 0.0
-    apab = 0.0
-    for i in range(p.shape[0]):
-        ab = b[i] - a[i]
-        ab2 += ab * ab
-        apab += (p[i] - a[i]) * ab
-    t = min(max(apab / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
-    d2 = 0.0
-    for i in range(p.shape[0]):
-        diff = (p[i] - a[i]) - t * (b[i] - a[i])
-        d2 += diff * diff
-    out[0] = np.sqrt(d2)
-
-
-@guvectorize(["void(float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:])"],
-             "(k),(k),(k),(k)->(),(),()", cache=True)
-def _closest_points(p1, q1, p2, q2, s_out, t_out, d_out):  # type: ignore[no-untyped-def]  # noqa: ANN001
-    a = e = f = c = b = 0.0
-    for i in range(p1.shape[0]):
-        d1, d2, r = q1[i] - p1[i], q2[i] - p2[i], p1[i] - p2[i]
-        a += d1 * d1
-        e += d2 * d2
-        f += d2 * r
-        c += d1 * r
-        b += d1 * d2
-    if a <= _EPS or e <= _EPS:  # degenerate segments (points)
-        s = 0.0 if a <= _EPS else min(max(-c / a, 0.0), 1.0)
-        t = 0.0 if e <= _EPS else (min(max(f / e, 0.0), 1.0) if a <= _EPS else 0.0)
-    else:
-        # General case: s from the common perpendicular, clamped; parallel segments
-        # (denom ~ 0) take s = 0 and let the t-clamping below pick the closest pair.
-        denom = a * e - b * b
-        s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > _EPS * max(a * e, _EPS) else 0.0
-        t = (b * s + f) / e
-        # t outside [0, 1]: clamp it and recompute s for that end of the second segment.
-        if t < 0.0:
-            s, t = min(max(-c / a, 0.0), 1.0), 0.0
-        elif t > 1.0:
-            s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
-    d2 = 0.0
-    for i in range(p1.shape[0]):
-        diff = (p1[i] - p2[i]) + s * (q1[i] - p1[i]) - t * (q2[i] - p2[i])
-        d2 += diff * diff
-    s_out[0], t_out[0], d_out[0] = s, t, np.sqrt(d2)
-
-
-# Fused kernels for one batch against a set of capsules (the envelope): the least surface distance per
-# item in one pass, with no (n, m) temporaries. The same arithmetic as the two kernels above, so the same
-# distances; typed, so compiled (or loaded from numba's cache) at import.
+@njit(cache=True, inline="always")
+def _point_seg(px, py, pz, ax, ay, az, bx, by, bz):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
+    """Distance [m] from the point p to the segment a-b."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    ab2 = abx * abx + aby * aby + abz * abz
+    t = min(max((apx * abx + apy * aby + apz * abz) / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
+    x, y, z = apx - t * abx, apy - t * aby, apz - t * abz
+    return np.sqrt(x * x + y * y + z * z)
 
 
 @njit(cache=True, inline="always")
 def _seg_seg(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
-    """``_closest_points`` for one pair: (s, t, d)."""
+    """Closest points of segments p1-q1 and p2-q2: (s, t, d), points p1 + s (q1 - p1) and p2 + t (q2 - p2).
+
+    General case: s from the common perpendicular, clamped; parallel segments (denom ~ 0) take
+    s = 0 and let the t-clamping pick the closest pair; t outside [0, 1] is clamped and s
+    recomputed for that end of the second segment.
+    """
     d1x, d1y, d1z = q1x - p1x, q1y - p1y, q1z - p1z
     d2x, d2y, d2z = q2x - p2x, q2y - p2y, q2z - p2z
     rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
@@ -117,17 +83,24 @@ def _seg_seg(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):  # typ
     return s, t, np.sqrt(x * x + y * y + z * z)
 
 
+@guvectorize(["void(float64[:], float64[:], float64[:], float64[:])"], "(k),(k),(k)->()", cache=True)
+def _point_segment(p, a, b, out):  # type: ignore[no-untyped-def]  # noqa: ANN001
+    out[0] = _point_seg(p[0], p[1], p[2], a[0], a[1], a[2], b[0], b[1], b[2])
+
+
+@guvectorize(["void(float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:])"],
+             "(k),(k),(k),(k)->(),(),()", cache=True)
+def _closest_points(p1, q1, p2, q2, s_out, t_out, d_out):  # type: ignore[no-untyped-def]  # noqa: ANN001
+    s_out[0], t_out[0], d_out[0] = _seg_seg(p1[0], p1[1], p1[2], q1[0], q1[1], q1[2],
+                                            p2[0], p2[1], p2[2], q2[0], q2[1], q2[2])
+
+
 @njit(cache=True, inline="always")
 def point_capsules_min(px, py, pz, a, b, r):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN201
     """Least surface distance [m] from the point (px, py, pz) to capsules ``a``-``b`` (m, 3), ``r`` (m,): compiled."""
     best = np.inf
     for j in range(a.shape[0]):
-        abx, aby, abz = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1], b[j, 2] - a[j, 2]
-        apx, apy, apz = px - a[j, 0], py - a[j, 1], pz - a[j, 2]
-        ab2 = abx * abx + aby * aby + abz * abz
-        t = min(max((apx * abx + apy * aby + apz * abz) / ab2, 0.0), 1.0) if ab2 > _EPS else 0.0
-        x, y, z = apx - t * abx, apy - t * aby, apz - t * abz
-        best = min(best, np.sqrt(x * x + y * y + z * z) - r[j])
+        best = min(best, _point_seg(px, py, pz, a[j, 0], a[j, 1], a[j, 2], b[j, 0], b[j, 1], b[j, 2]) - r[j])
     return best
 
 
@@ -234,6 +207,7 @@ def _rows(x: ArrayLike) -> FloatArray:
 
 def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Distance [m] from points ``p`` (..., 3) to segments ``a``-``b`` (..., 3), broadcast."""
+    _three_d(p, a, b)
     return np.asarray(_point_segment(p, a, b))
 
 
@@ -246,8 +220,16 @@ def closest_points_segments(
     first segment is ``p1 + s (q1 - p1)``, on the second ``p2 + t (q2 - p2)``, with
     ``s, t`` in [0, 1], and ``d`` [m] is their distance.
     """
+    _three_d(p1, q1, p2, q2)
     s, t, d = _closest_points(p1, q1, p2, q2)
     return np.asarray(s), np.asarray(t), np.asarray(d)
+
+
+def _three_d(*points: ArrayLike) -> None:
+    """Raises ``ValueError`` unless every argument's last axis is the 3 coordinates (the kernels read three)."""
+    for x in points:
+        if np.shape(x)[-1:] != (3,):
+            raise ValueError(f"points must have 3 coordinates on their last axis, got shape {np.shape(x)}")
 
 
 def segment_segment_distance(p1: ArrayLike, q1: ArrayLike, p2: ArrayLike, q2: ArrayLike) -> FloatArray:

@@ -93,8 +93,7 @@ class Trajectory:
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
         flat = kernel_array(np.atleast_1d(tt).reshape(-1))
-        t0, T, coeffs = (kernel_array(x)
-                         for x in (self.t0, self.T, self.coeffs))
+        t0, T, coeffs = (kernel_array(x) for x in (self.t0, self.T, self.coeffs))
         p, v, a = _evaluate(t0, T, coeffs, flat, self.duration)
         if scalar:
             return p[0], v[0], a[0]

@@ -122,14 +122,19 @@ def test_the_tool_alone_bounds_the_predicted_time_from_below(measured: float | N
     assert finite >= 5  # the bound is not just the trajectory's own duration
 
 
-def test_a_detour_that_keeps_moving_beats_a_short_path_that_is_slowed() -> None:
+def _hand_beside_a_straight_move() -> tuple[np.ndarray, np.ndarray, Envelope, ArmProblem]:
     """A hand 0.35 m beside the middle of a straight move, the operator standing still and monitored."""
     start, goal = np.array([0.1, 0.25, 0.3]), np.array([0.5, 0.25, 0.3])
     person = {"head": (0.3, 1.1, 0.4), "left_wrist": (0.3, 0.6, 0.3), "right_wrist": (0.05, 1.1, 0.15)}
     env = build_envelope(person, hand_radius=HAND)
     seed, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
-    arm = ArmProblem(seed=seed, posture=HOME_POSTURE, body=env, reaction_time=0.03, sensing_z=0.02,
-                     measured_speed=0.0)
+    return start, goal, env, ArmProblem(seed=seed, posture=HOME_POSTURE, body=env, reaction_time=0.03,
+                                        sensing_z=0.02, measured_speed=0.0)
+
+
+def test_a_detour_that_keeps_moving_beats_a_short_path_that_is_slowed() -> None:
+    """A hand 0.35 m beside the middle of a straight move, the operator standing still and monitored."""
+    start, goal, env, arm = _hand_beside_a_straight_move()
     result = plan_arm(PlanProblem(start, goal, env), arm, WaypointModel.load(SHIPPED_MODEL))  # detours: its proposals
     assert result.ok, result.reason
     judged = [c for c in result.candidates if c.verdict in ("chosen", "slower")]
@@ -225,12 +230,7 @@ def test_no_detour_is_asked_for_when_the_first_candidate_finds_no_path() -> None
 
 def test_a_detour_tries_only_the_first_proposals() -> None:
     """Detours (the model asked at a larger clearance) draw at most DETOUR_PROPOSALS of its proposals each."""
-    start, goal = np.array([0.1, 0.25, 0.3]), np.array([0.5, 0.25, 0.3])
-    person = {"head": (0.3, 1.1, 0.4), "left_wrist": (0.3, 0.6, 0.3), "right_wrist": (0.05, 1.1, 0.15)}
-    env = build_envelope(person, hand_radius=HAND)
-    seed, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
-    arm = ArmProblem(seed=seed, posture=HOME_POSTURE, body=env, reaction_time=0.03, sensing_z=0.02,
-                     measured_speed=0.0)
+    start, goal, env, arm = _hand_beside_a_straight_move()
     drawn: dict[float, int] = {}
 
     def into_the_hand(problem: PlanProblem):  # noqa: ANN202 - endless proposals through the hand, never verifying

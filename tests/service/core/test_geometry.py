@@ -155,3 +155,10 @@ def test_nearest_capsule_pairs_find_the_least_gap_and_its_closest_points():
                                [r1[k] + r2[j] for k, j in zip(*np.unravel_index(g.reshape(30, -1).argmin(axis=1),
                                                                               g.shape[1:]), strict=True)],
                                atol=1e-12)
+
+
+def test_points_without_three_coordinates_are_refused_by_name():
+    with pytest.raises(ValueError, match="3 coordinates"):
+        point_segment_distance(np.zeros(2), np.zeros(2), np.ones(2))
+    with pytest.raises(ValueError, match="3 coordinates"):
+        closest_points_segments(np.zeros((4, 3)), np.ones((4, 3)), np.zeros((1, 4)), np.ones((1, 4)))
