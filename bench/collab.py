@@ -1,5 +1,5 @@
 """The collaborative benchmark (issue 9): throughput beside a working operator, five policies side by side
-(and the default's planner at a lower priority).
+(and the default's planner at a lower priority, and its stop deceleration raised).
 
 Each run is the real multi-process cell (``simulator.cell.run_cell``: gateway, PLC with the
 pybullet arm, service, operator over HTTP) playing the ``collab`` task: an operator at a bench
@@ -14,7 +14,9 @@ and task are played under each policy:
 * SPADER: whole-arm, monitor-aware replanning and SSM, the default;
 * SPADER with the operator's monitored speed (``SPADER_SSM_HUMAN_SPEED=measured``);
 * SPADER with its planner process at niceness +5 (``SPADER_PLANNER_NICENESS=5``): the plan's time in
-  the cell and the control task's tick lateness beside the default's (the planner at the service's priority).
+  the cell and the control task's tick lateness beside the default's (the planner at the service's priority);
+* SPADER with the monitored stop at 5 m/s^2 instead of 2 (``SPADER_SSM_STOP_DECELERATION=5``): what the slope of
+  S_p(v) costs, v_h / a_s being most of it. Not a default: a_s must come from the arm's stopping data.
 
 Counted per run from the task runner and the PLC's flight record: moves done per minute, moves
 failed or timed out and why, standstill (a move pending and no point of the arm moving), contacts
@@ -43,6 +45,7 @@ from simulator.scenarios import COLLAB_SECONDS, collab
 
 BEGIN, END = "<!-- collab:begin -->", "<!-- collab:end -->"
 ABSENT = "operator absent"
+STOP5 = "SPADER, monitored stop at 5 m/s^2"
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,9 @@ POLICIES = (
     # the default's planner process at a lower priority, as it was before: the plan's tail and the control task's
     # ticks beside the default's
     Policy("spader-nice5", "SPADER, planner at niceness +5", True, {"SPADER_PLANNER_NICENESS": "5"}),
+    # what S_p's slope costs: v_h / a_s is 1.0 s of it at the default a_s; an arm whose stopping data certify a
+    # faster monitored stop may set it (not the default: the integrator's risk assessment decides)
+    Policy("spader-stop5", STOP5, True, {"SPADER_SSM_STOP_DECELERATION": "5"}),
 )
 VARIANTS = (("y+", 1), ("x+", 2))  # (the bench's side, the operator's seed)
 
@@ -250,7 +256,8 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
 
     lines = [
         BEGIN,
-        "## Working beside the operator (issue 9): the collaborative task, five policies and a planner priority",
+        "## Working beside the operator (issue 9): the collaborative task, five policies, a planner priority and a "
+        "faster stop",
         "",
         f"`bench/collab.py`, real processes (`spader cell` with the task runner), {seconds:.0f} s per run, "
         f"{len(results)} benches ({', '.join(results)}: the bench's side of the cell and the operator model's "
@@ -305,6 +312,10 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         f"{ratio(default, direct):.2f} (goal 1.3);",
         f"* SPADER with measured human speed / operator absent = {measured.get('ratio_to_absent', float('nan')):.2f} "
         "(goal 0.7);",
+        *([f"* not a goal, what S_p's slope costs: SPADER with the monitored stop at 5 m/s^2 instead of 2 "
+           f"(`SPADER_SSM_STOP_DECELERATION=5`) / operator absent = {summ[STOP5]['ratio_to_absent']:.2f}, least true "
+           f"separation while moving {summ[STOP5]['min_separation_moving_m'] or float('nan'):.3f} m, "
+           f"{summ[STOP5]['collisions']} contacts;"] if STOP5 in summ else []),
         f"* contacts while moving, all policies: {sum(s['collisions'] for s in summ.values())} (goal 0); least true "
         "separation while moving: "
         f"{min((s['min_separation_moving_m'] for s in summ.values() if s['min_separation_moving_m'] is not None), default=float('nan')):.3f} m "  # noqa: E501
