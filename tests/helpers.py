@@ -61,3 +61,31 @@ def output_of(proc: subprocess.Popen) -> str:
     log.flush()
     log.seek(0)
     return str(log.read())
+
+
+def children_of(pid: int) -> list[int]:
+    """The processes ``pid`` started that are still its children (Linux's /proc)."""
+    out: list[int] = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError):
+            out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def running(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie waiting to be reaped."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def ended(pids: list[int], timeout: float = 10.0) -> bool:
+    """Wait until none of ``pids`` runs; False if one still does after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while any(running(p) for p in pids):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True

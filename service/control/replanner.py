@@ -16,10 +16,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ctypes
 import logging
 import multiprocessing
 import os
 import pickle
+import signal
+import sys
 import time
 import traceback
 from collections import deque
@@ -123,11 +126,31 @@ def warm_up(model: WaypointProposer | None) -> float:
 _WORKER_PLANNER: Planner | None = None  # in a planner process: its planner, made by ``_start_worker``
 
 
-def _start_worker(model_path: str | None, niceness: int) -> None:
-    """In a new planner process: lower its priority, load the model, warm up."""
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal this process gets when the thread that made it ends [-]
+
+
+def _end_with_parent(parent: int) -> None:
+    """In a planner process: end when the service that started it ends, however it ends.
+
+    Linux's parent-death signal (SIGTERM): a service killed outright (SIGKILL, the OOM killer) or
+    one whose pool had no time to stop its worker (uvicorn re-raises SIGTERM once its shutdown is
+    done) leaves no planner behind. Started from the service's main thread (the pool spawns in
+    ``submit``, called on the event loop), which lives as long as the service. Elsewhere, nothing.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:  # the service ended before the signal was asked for
+        os._exit(0)
+
+
+def _start_worker(model_path: str | None, niceness: int, parent: int) -> None:
+    """In a new planner process: end with ``parent``, lower its priority, load the model, warm up."""
     global _WORKER_PLANNER
     from ..mlp import load_or_warn
 
+    _end_with_parent(parent)
     with contextlib.suppress(OSError):
         os.nice(niceness)
     model, _ = load_or_warn(model_path) if model_path is not None else (None, "")
@@ -151,7 +174,8 @@ def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
 class PlannerProcess:
     """The planner in a process of its own (spawned, ``niceness`` nicer than this one), with the model ``model_path``.
 
-    A process that dies is replaced for the next job; the job it had fails (a protective stop).
+    A process that dies is replaced for the next job; the job it had fails (a protective stop). It ends with
+    the service, however that ends (``_end_with_parent``).
     """
 
     def __init__(self, model_path: Path | str | None, niceness: int = 0) -> None:
@@ -161,7 +185,7 @@ class PlannerProcess:
 
     def _new_pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker,
-                                   initargs=(self.model_path, self.niceness))
+                                   initargs=(self.model_path, self.niceness, os.getpid()))
 
     async def start(self) -> float:
         """Start the process and wait until it is warm; the seconds that took."""

@@ -3,6 +3,7 @@
 import contextlib
 import json
 import math
+import signal
 import time
 
 import httpx
@@ -12,7 +13,7 @@ import pytest
 from simulator.human import raw_readings
 from simulator.scenarios import FIG12
 
-from ..helpers import free_port, spader_process
+from ..helpers import children_of, ended, free_port, running, spader_process
 
 pytestmark = pytest.mark.slow  # real processes and sockets
 
@@ -157,3 +158,16 @@ def test_oversized_bodies_get_413_and_nothing_else_changes(server):
         assert r.status_code == 413
         ok = c.post("/v1/plan", json={"start": [0.1, 0.1, 0.5], "goal": [0.5, 0.4, 0.3], "human": HUMAN})
         assert ok.status_code == 200 and ok.json()["ok"]
+
+
+def test_a_service_stopped_by_sigterm_leaves_no_planner_process_behind():
+    # uvicorn shuts the app down and then re-raises SIGTERM: the pool never stops its worker itself
+    port = free_port()
+    with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), "--no-model",
+                        port=port) as proc:
+        started = children_of(proc.pid)  # the planner process (started before the port opens) and its tracker
+        assert started, "the service started no planner process"
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+    assert ended(started), [p for p in started if running(p)]
+

@@ -2,6 +2,9 @@
 
 import asyncio
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -12,6 +15,8 @@ from service.core.arm_plan import ArmPlan, ArmProblem
 from service.core.envelope import build_envelope
 from service.core.ik import solve
 from service.core.pipeline import PlanProblem
+
+from ...helpers import ended, running
 
 START, GOAL = np.array([0.1, 0.15, 0.3]), np.array([0.5, 0.15, 0.3])
 
@@ -66,3 +71,29 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
     niceness, result = asyncio.run(in_process())
     assert niceness == os.nice(0) + 3
     assert isinstance(result, ArmPlan) and result.ok
+
+
+def test_a_planner_process_ends_with_a_service_killed_outright():
+    # SIGKILL: no shutdown runs at all; the worker must not outlive the process that started it
+    script = ("import asyncio, os, time\n"
+              "from service.control.replanner import PlannerProcess\n"
+              "async def main():\n"
+              "    p = PlannerProcess(None)\n"
+              "    await p.start()\n"
+              "    print(await asyncio.get_running_loop().run_in_executor(p._pool, os.getpid), flush=True)\n"
+              "    time.sleep(60)\n"
+              "asyncio.run(main())\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).parents[3])
+    try:
+        worker = int(proc.stdout.readline())
+        assert running(worker)
+        proc.kill()
+        proc.wait(timeout=10)
+        assert ended([worker]), "the planner process outlived its service"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+
