@@ -29,6 +29,7 @@ import argparse
 import json
 import shutil
 import sys
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,6 +90,7 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
         report = run_cell(run, where)
         report["operator_peak_speed_mps"] = _peak_speed(where / "operator.jsonl")
         report["timeline"] = _timeline(where / "plc.jsonl", report)
+        report["stopped_by_separation_s"] = stopped_by_separation(record_rows(where / "plc.jsonl"))
         if pol.operator and pol.key != "stop-only":  # stop-only lets nothing move under S_p at full speed
             report["waiting"] = waiting.measure_run(where, report)
         alone = replay_plans.replay([where / "plans"])
@@ -98,6 +100,19 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
         if bar is not None:
             bar.update(1)
     return reports
+
+
+STOPPED_BINS = (0.05, 0.10, 0.15, 0.20)  # bounds of the monitored separation while stopped [m]
+
+
+def stopped_by_separation(rows: list[dict]) -> list[float]:
+    """Seconds of the PLC's scans with a protective stop commanded (mode 2), by the monitored separation
+    written with it: under each of ``STOPPED_BINS`` [m] in turn, and above the last."""
+    out = [0.0] * (len(STOPPED_BINS) + 1)
+    for row, nxt in zip(rows, rows[1:], strict=False):
+        if row["mode"] == 2:
+            out[int(np.searchsorted(STOPPED_BINS, row["separation"], side="right"))] += nxt["t"] - row["t"]
+    return out
 
 
 def _peak_speed(path: Path) -> float:
@@ -157,6 +172,9 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "plans_alone": _pooled(runs, "plans_alone_cpu_ms"),
             "plans_alone_moving": _pooled(runs, "plans_alone_cpu_ms_moving"),
             "waiting": waiting.summary([r["waiting"] for r in runs if "waiting" in r]),
+            "stopped_by_separation_s": [float(sum(v)) for v in zip(*(r["stopped_by_separation_s"] for r in runs
+                                                                    if "stopped_by_separation_s" in r),
+                                                                  strict=True)],
         }
     base = out.get(ABSENT, {}).get("moves_per_minute", 0.0)
     for v in out.values():
@@ -206,7 +224,7 @@ def plots(results: dict[str, dict[str, dict]], summ: dict[str, dict], img: Path)
 
     img.mkdir(parents=True, exist_ok=True)
     names = list(summ)
-    fig, ax = plt.subplots(figsize=(8, 3.8))
+    fig, ax = plt.subplots(figsize=(10, 4.2))
     x = np.arange(len(names))
     variants = list(results)
     width = 0.8 / max(len(variants), 1)
@@ -214,7 +232,7 @@ def plots(results: dict[str, dict[str, dict]], summ: dict[str, dict], img: Path)
         vals = [results[var].get(n, {}).get("moves_per_minute", 0.0) for n in names]
         ax.bar(x + (k - (len(variants) - 1) / 2) * width, vals, width, label=f"bench {var}")
     ax.plot(x, [summ[n]["moves_per_minute"] for n in names], "k_", markersize=30, label="mean")
-    ax.set_xticks(x, [n.replace(", ", ",\n") for n in names], fontsize=8)
+    ax.set_xticks(x, [textwrap.fill(n, 16) for n in names], fontsize=8)
     ax.set_ylabel("moves done per minute")
     ax.set_title("Collaborative task: throughput per policy (one `make bench` run)")
     ax.grid(axis="y", alpha=0.3)
@@ -330,8 +348,42 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         why = "; ".join(f"{k} ({v})" for k, v in s["why"].items()) or "-"
         waits = "; ".join(f"{k} ({v:.0f} s)" for k, v in s["waits"].items()) or "-"
         lines.append(f"| {name} | {why} | {waits} |")
-    lines += ["", *waiting.lines({n: s.get("waiting") for n, s in summ.items()}), "", END]
+    lines += ["", *_stopped_lines(summ), "", *waiting.lines({n: s.get("waiting") for n, s in summ.items()}), "",
+              END]
     return lines
+
+
+def _stopped_lines(summ: dict[str, dict]) -> list[str]:
+    """Where the operator was while the arm stood in a protective stop: the table of the section."""
+    bounds = [f"{b:.2f}" for b in STOPPED_BINS]
+    heads = [f"under {bounds[0]} m", *(f"{a} to {b} m" for a, b in zip(bounds, bounds[1:], strict=False)),
+             f"over {bounds[-1]} m"]
+    lines = ["Where the operator was while the arm stood in a protective stop (the PLC's record: the scans with "
+             "command mode 2, by the monitored separation the service wrote with them; seconds over the benches and "
+             "their shares). Under 0.05 m the operator's hand is at the arm (within the intrusion distance C): no "
+             "term of S_p, resume rule or plan lets it move there; the resume rule wants S_p(0) + 0.05 m, about "
+             "0.2 m.", "",
+             "| policy | in a protective stop [s] | " + " | ".join(heads) + " |",
+             "|---|---:|" + "---:|" * len(heads)]
+    for name, s in summ.items():
+        secs = s.get("stopped_by_separation_s") or []
+        total = sum(secs)
+        if not secs or total <= 0.0 or name == ABSENT:
+            continue
+        lines.append(f"| {name} | {total:.1f} | " + " | ".join(f"{v:.1f} ({v / total:.0%})" for v in secs) + " |")
+    return lines
+
+
+def render(out: Path) -> dict[str, dict[str, dict]]:
+    """The reports ``measure`` wrote to ``out``, the stops by separation filled in from the records where missing."""
+    results = json.loads((out / "collab.json").read_text())
+    keys = {p.name: p.key for p in POLICIES}
+    for variant, reports in results.items():
+        for name, report in reports.items():
+            if "stopped_by_separation_s" not in report:
+                report["stopped_by_separation_s"] = stopped_by_separation(
+                    record_rows(out / variant / keys[name] / "plc.jsonl"))
+    return results
 
 
 def measure(seconds: float = COLLAB_SECONDS, variants: tuple[tuple[str, int], ...] = VARIANTS,
@@ -361,11 +413,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--doc", type=Path, help="write the section into this markdown file")
     ap.add_argument("--policies", help="only these policies, comma-separated keys: "
                     + ", ".join(p.key for p in POLICIES))
+    ap.add_argument("--render", action="store_true",
+                    help="run nothing: the section from the reports and records a run left in --out")
     a = ap.parse_args(argv)
     variants = tuple((v.split(":")[0], int(v.split(":")[1])) for v in a.variants.split(","))
     chosen = POLICIES if not a.policies else tuple(p for p in POLICIES if p.key in a.policies.split(","))
     t0 = time.time()
-    results = measure(a.seconds, variants, a.out, chosen)
+    results = render(a.out) if a.render else measure(a.seconds, variants, a.out, chosen)
     summ = summary(results)
     img = (a.doc.parent if a.doc else a.out) / "img"
     plots(results, summ, img)

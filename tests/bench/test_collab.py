@@ -1,0 +1,16 @@
+"""The collaborative benchmark's count of protective-stop time by the monitored separation."""
+
+import pytest
+
+from bench.collab import STOPPED_BINS, stopped_by_separation
+
+
+def test_stopped_time_goes_to_the_bin_of_its_separation_and_running_scans_count_nowhere():
+    # (time [s], command mode, monitored separation [m]); each row lasts until the next
+    rows = [{"t": t, "mode": m, "separation": d} for t, m, d in [
+        (0.0, 1, 0.01), (1.0, 2, 0.01), (1.5, 2, 0.05), (2.5, 2, 0.12), (2.75, 1, 0.3), (4.0, 2, 0.5), (4.25, 2, 0.0)]]
+    secs = stopped_by_separation(rows)
+    assert len(secs) == len(STOPPED_BINS) + 1
+    # 0.01 m for 0.5 s; 0.05 m (a bound goes to the bin above it) for 1 s; 0.12 m for 0.25 s; 0.5 m for 0.25 s;
+    # the last row has no duration, the running ones count nowhere
+    assert secs == pytest.approx([0.5, 1.0, 0.25, 0.0, 0.25])
