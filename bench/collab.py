@@ -89,8 +89,9 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
                       operator_seconds=seconds + 10.0)
         report = run_cell(run, where)
         report["operator_peak_speed_mps"] = _peak_speed(where / "operator.jsonl")
-        report["timeline"] = _timeline(where / "plc.jsonl", report)
-        report["stopped_by_separation_s"] = stopped_by_separation(record_rows(where / "plc.jsonl"))
+        rows = record_rows(where / "plc.jsonl")  # the PLC's flight record, read once
+        report["timeline"] = _timeline(rows, report)
+        report["stopped_by_separation_s"] = stopped_by_separation(rows)
         if pol.operator and pol.key != "stop-only":  # stop-only lets nothing move under S_p at full speed
             report["waiting"] = waiting.measure_run(where, report)
         alone = replay_plans.replay([where / "plans"])
@@ -121,9 +122,9 @@ def _peak_speed(path: Path) -> float:
     return load(path).peak_speed()
 
 
-def _timeline(record: Path, report: dict) -> dict:
-    """Per scan, thinned to 20 Hz: task time [s], the arm in motion, the true separation [m]."""
-    rows = record_rows(record)
+def _timeline(rows: list[dict], report: dict) -> dict:
+    """Per scan of the PLC's record ``rows``, thinned to 20 Hz: task time [s], the arm in motion, the true
+    separation [m]."""
     if not rows:
         return {"t": [], "moving": [], "separation": []}
     moving = in_motion(rows)
@@ -288,7 +289,7 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for name, s in summ.items():
-        sep = "-" if s["min_separation_moving_m"] is None else f"{s['min_separation_moving_m']:.3f}"
+        sep = _metres(s["min_separation_moving_m"])
         per = ", ".join(f"{v:.1f}" for v in s["per_variant"])
         lines.append(f"| {name} | {s['moves_per_minute']:.1f} ({per}) | {s['ratio_to_absent']:.2f} | "
                      f"{s['failed']} / {s['timed_out']} | {s['standstill_s']:.1f} | {s['collisions']} | {sep} | "
@@ -332,7 +333,7 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         "(goal 0.7);",
         *([f"* not a goal, what S_p's slope costs: SPADER with the monitored stop at 5 m/s^2 instead of 2 "
            f"(`SPADER_SSM_STOP_DECELERATION=5`) / operator absent = {summ[STOP5]['ratio_to_absent']:.2f}, least true "
-           f"separation while moving {summ[STOP5]['min_separation_moving_m'] or float('nan'):.3f} m, "
+           f"separation while moving {_metres(summ[STOP5]['min_separation_moving_m'])} m, "
            f"{summ[STOP5]['collisions']} contacts;"] if STOP5 in summ else []),
         f"* contacts while moving, all policies: {sum(s['collisions'] for s in summ.values())} (goal 0); least true "
         "separation while moving: "
@@ -368,10 +369,14 @@ def _stopped_lines(summ: dict[str, dict]) -> list[str]:
     for name, s in summ.items():
         secs = s.get("stopped_by_separation_s") or []
         total = sum(secs)
-        if not secs or total <= 0.0 or name == ABSENT:
+        if total <= 0.0:  # never stopped (the operator absent)
             continue
         lines.append(f"| {name} | {total:.1f} | " + " | ".join(f"{v:.1f} ({v / total:.0%})" for v in secs) + " |")
     return lines
+
+
+def _metres(d: float | None) -> str:
+    return "-" if d is None else f"{d:.3f}"
 
 
 def render(out: Path) -> dict[str, dict[str, dict]]:

@@ -96,4 +96,3 @@ def test_a_planner_process_ends_with_a_service_killed_outright():
             proc.kill()
             proc.wait()
         proc.stdout.close()
-
