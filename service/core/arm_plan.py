@@ -6,7 +6,8 @@ the learned proposals others at larger clearances (detours farther from the pers
 the first ``DETOUR_PROPOSALS`` proposals; the search, slower, is the first candidate's fallback
 only; when the first finds no plan, none is asked for, as a detour keeps the requested
 clearance too); a detour whose clearance the first
-candidate keeps itself is not asked for (the proposals would give that path back), and a
+candidate keeps itself is not asked for (the proposals would give that path back), nor one cut
+(by the ends' own distance from the person) to a clearance already planned for, and a
 candidate whose trajectory was judged before is not judged again. Each gets the posture that
 keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
 samples (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
@@ -141,6 +142,7 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
     rejected: list[Candidate] = []
     first: PlanResult | None = None
     seen: list[bytes] = []
+    asked: list[float] = []  # the clearances planned for [m]
     # a detour keeps farther from the person along the way, but the ends are where they are
     ends = min(float(problem.envelope.distance(problem.start)), float(problem.envelope.distance(problem.goal)))
     for detour in arm.detours:
@@ -149,11 +151,14 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
             clearance = min(clearance, ends - 1e-3)
             if clearance <= problem.clearance + 0.02:
                 break  # no room for a detour worth the name
+            if any(abs(clearance - c) < 1e-6 for c in asked):
+                continue  # cut to the same clearance as the detour before it: the same problem, planned already
         if detour > 0.0 and proposer is None:
             break  # detours come from the learned proposals (the search is the first candidate's fallback only)
         if detour > 0.0 and first is not None and first.verification is not None and \
                 first.verification.clearance_bound >= clearance:
             continue  # the first candidate keeps this clearance itself: no path farther from the person to ask for
+        asked.append(clearance)
         result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp",
                       proposer if detour == 0.0 else _first_proposals(proposer))
         first = first if first is not None else result

@@ -243,3 +243,24 @@ def test_a_detour_tries_only_the_first_proposals() -> None:
     asked = [c.detour for c in result.candidates if c.detour > 0.0]
     assert asked and len(drawn) == len(asked), (result.candidates, drawn)  # at least one detour was asked for
     assert all(n == DETOUR_PROPOSALS for n in drawn.values()), drawn
+
+
+def test_detours_cut_to_the_same_clearance_plan_it_once() -> None:
+    """Start and goal 0.09 m from a hand: both detours are cut to that clearance, and it is planned once."""
+    start, goal = np.array([0.2, 0.37, 0.3]), np.array([0.4, 0.37, 0.3])  # the hand below the middle
+    person = {"head": (0.3, 1.1, 0.4), "left_wrist": (0.3, 0.37, 0.07), "right_wrist": (0.05, 1.1, 0.15)}
+    env = build_envelope(person, hand_radius=HAND)
+    ends = min(float(env.distance(start)), float(env.distance(goal)))
+    assert 0.05 + DETOURS[1] > ends - 1e-3 > 0.05 + 0.02  # room for one detour, and both are cut to it
+    seed, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
+    arm = ArmProblem(seed=seed, posture=HOME_POSTURE, body=env, reaction_time=0.03, sensing_z=0.02,
+                     measured_speed=0.0)
+    asked: list[float] = []
+
+    def into_the_hand(problem: PlanProblem):  # noqa: ANN202 - proposals through the hand, never verifying
+        asked.append(problem.clearance)
+        yield np.array([[0.3, 0.37, 0.07]])
+
+    result = plan_arm(PlanProblem(start, goal, env, clearance=0.05), arm, into_the_hand)
+    assert result.ok and result.planner == "direct", result.reason
+    assert asked == [pytest.approx(ends - 1e-3)], (asked, result.candidates)
