@@ -43,6 +43,9 @@ from .trajectory import Trajectory
 HOME_POSTURE = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0])  # the posture of the plain IK [rad]
 ELBOW_SWIVELS = (-1.5, -0.75, 0.0, 0.75, 1.5)  # postures tried: joint 3 (the elbow's swivel) offsets [rad]
 SAMPLE_TRAVEL = 0.02  # tool travel between two samples at most (the certification halves where it must) [m]
+# ... and the change of the tool's velocity: what is read off the samples as a velocity (a link's, the closest
+# point's) is their difference over the interval, so the interval must not hide a braking or a turn
+SAMPLE_VELOCITY_CHANGE = 0.04  # [m/s]
 MAX_HALVINGS = 4  # an interval is halved at most this often before its bound stands [-]
 IK_TOLERANCE = 1e-3  # a sample the IK cannot bring within this of the path is unreachable [m]
 CREEP_SPEED = 0.03  # the monitor stops an arm allowed less than this (as ``control.monitor``) [m/s]
@@ -136,11 +139,24 @@ def _reach(q: FloatArray) -> FloatArray:
     return out
 
 
-def _sample_times(traj: Trajectory) -> FloatArray:
-    """Trajectory times [s] at most ``SAMPLE_TRAVEL`` of tool travel apart, both ends included."""
+def sample_times(traj: Trajectory) -> FloatArray:
+    """Trajectory times [s] at most ``SAMPLE_TRAVEL`` of tool travel and ``SAMPLE_VELOCITY_CHANGE`` apart, both ends.
+
+    Spaced by what the tool does, not by the clock: a trajectory that crawls past a person for
+    twenty seconds needs as many samples as its travel and its changes of velocity, not as
+    its duration at its top speed. Both are measured along a fine grid of times (at most a
+    quarter of ``SAMPLE_TRAVEL`` apart at the top speed) and the samples cut them evenly.
+    """
     v_max = max(float(np.max(np.linalg.norm(traj.at_time(np.linspace(0, traj.duration, 64))[1], axis=1))), 1e-3)
-    n = max(int(np.ceil(traj.duration * v_max / SAMPLE_TRAVEL)), 1) + 1
-    return np.linspace(0.0, traj.duration, n)
+    fine = np.linspace(0.0, traj.duration, 4 * max(int(np.ceil(traj.duration * v_max / SAMPLE_TRAVEL)), 1) + 1)
+    p, v, _ = traj.at_time(fine)
+    step = np.maximum(np.linalg.norm(np.diff(p, axis=0), axis=1) / SAMPLE_TRAVEL,
+                      np.linalg.norm(np.diff(v, axis=0), axis=1) / SAMPLE_VELOCITY_CHANGE)
+    cost = np.concatenate([[0.0], np.cumsum(step)])
+    n = max(int(np.ceil(cost[-1] - 1e-9)), 1) + 1
+    tau = np.interp(np.linspace(0.0, cost[-1], n), cost, fine)
+    tau[0], tau[-1] = 0.0, traj.duration
+    return tau
 
 
 def predict(traj: Trajectory, seed: FloatArray, schedule: PostureSchedule, envelope: Envelope,
@@ -152,7 +168,7 @@ def predict(traj: Trajectory, seed: FloatArray, schedule: PostureSchedule, envel
     under ``clearance`` decides at once. ``certify=False``: the samples only (``bound`` is then
     their least separation, not a bound between them); ``certified`` finishes the job.
     """
-    tau = _sample_times(traj)
+    tau = sample_times(traj)
     p, _, _ = traj.at_time(tau)
     q, err = ik.solve_path(p, seed, schedule.at(tau))
     sep, _, _ = _separations(q, envelope)
@@ -268,7 +284,7 @@ def least_duration(traj: Trajectory, envelope: Envelope, reaction_time: float, s
     """
     if envelope.is_empty:
         return traj.duration
-    tau = _sample_times(traj)
+    tau = sample_times(traj)
     p, v, _ = traj.at_time(tau)
     v_tool = np.linalg.norm(v, axis=1)
     most = envelope.distance(p) + _FLANGE_AXIS_OFFSET - LINK_RADII[-1]

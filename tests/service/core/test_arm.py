@@ -8,11 +8,14 @@ import pytest
 from service.core import ik
 from service.core.arm import (
     HOME_POSTURE,
+    SAMPLE_TRAVEL,
+    SAMPLE_VELOCITY_CHANGE,
     PostureSchedule,
     choose_posture,
     least_duration,
     predict,
     predict_speed,
+    sample_times,
     standing_posture,
 )
 from service.core.arm_plan import DETOUR_PROPOSALS, DETOURS, ArmProblem, plan_arm
@@ -21,6 +24,7 @@ from service.core.geometry import closest_points_segments
 from service.core.kinematics import link_capsules, tool_position
 from service.core.pipeline import PlanProblem, plan
 from service.core.ssm import SsmParameters
+from service.core.trajectory import from_knots
 from service.mlp import SHIPPED_MODEL, WaypointModel
 
 HAND = 0.165  # the service's hand sphere radius (r + C = 0.215 m) [m]
@@ -264,3 +268,24 @@ def test_detours_cut_to_the_same_clearance_plan_it_once() -> None:
     result = plan_arm(PlanProblem(start, goal, env, clearance=0.05), arm, into_the_hand)
     assert result.ok and result.planner == "direct", result.reason
     assert asked == [pytest.approx(ends - 1e-3)], (asked, result.candidates)
+
+
+def test_samples_are_spaced_by_the_tools_travel_and_velocity_change_not_by_the_clock() -> None:
+    """A brake from 0.23 m/s into a 20 s crawl: samples as its motion needs, each interval within both bounds."""
+    z = np.zeros(3)
+    knots = [(np.array([0.1, 0.2, 0.3]), np.array([0.23, 0.0, 0.0]), z),
+             (np.array([0.3, 0.2, 0.3]), np.array([0.02, 0.0, 0.0]), z),
+             (np.array([0.7, 0.2, 0.3]), np.array([0.02, 0.0, 0.0]), z),
+             (np.array([0.71, 0.2, 0.3]), z, z)]
+    traj = from_knots(knots, [1.6, 20.0, 1.0])
+    tau = sample_times(traj)
+    assert tau[0] == 0.0 and tau[-1] == traj.duration and np.all(np.diff(tau) > 0)
+    fine = np.linspace(0.0, traj.duration, 20001)
+    p, v, _ = traj.at_time(fine)
+    travel = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    change = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(v, axis=0), axis=1))])
+    assert np.max(np.diff(np.interp(tau, fine, travel))) <= SAMPLE_TRAVEL + 1e-4
+    assert np.max(np.diff(np.interp(tau, fine, change))) <= SAMPLE_VELOCITY_CHANGE + 1e-4
+    by_the_clock = traj.duration * 0.23 / SAMPLE_TRAVEL  # time-even samples at the top speed
+    assert len(tau) <= 1.5 * max(travel[-1] / SAMPLE_TRAVEL, change[-1] / SAMPLE_VELOCITY_CHANGE) + 2
+    assert len(tau) < by_the_clock / 4
