@@ -97,6 +97,8 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
         alone = replay_plans.replay([where / "plans"])
         report["plans_alone_cpu_ms"] = [j["alone_cpu_ms"] for j in alone["jobs"]]
         report["plans_alone_cpu_ms_moving"] = [j["alone_cpu_ms"] for j in alone["jobs"] if j["moving"]]
+        report["plans_idle_cpu_ms"] = [j["idle_cpu_ms"] for j in alone["jobs"]]
+        report["plans_cell_gap_s"] = alone["cell_gap_p50"]
         reports[pol.name] = report
         if bar is not None:
             bar.update(1)
@@ -172,6 +174,8 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "tick_lateness_ms": _worst(runs, "tick_lateness_ms"),
             "plans_alone": _pooled(runs, "plans_alone_cpu_ms"),
             "plans_alone_moving": _pooled(runs, "plans_alone_cpu_ms_moving"),
+            "plans_idle": _pooled(runs, "plans_idle_cpu_ms"),
+            "plans_cell_gap_s": _median_of(runs, "plans_cell_gap_s"),
             "waiting": waiting.summary([r["waiting"] for r in runs if "waiting" in r]),
             "stopped_by_separation_s": [float(sum(v)) for v in zip(*(r["stopped_by_separation_s"] for r in runs
                                                                     if "stopped_by_separation_s" in r),
@@ -199,6 +203,12 @@ def _worst(runs: list[dict], key: str) -> dict[str, float] | None:
     """The worst (largest) of each figure of ``key`` over the runs; None without any."""
     stats = [r[key] for r in runs if r.get(key)]
     return {k: max(s[k] for s in stats) for k in stats[0]} if stats else None
+
+
+def _median_of(runs: list[dict], key: str) -> float | None:
+    """The median of the runs' ``key`` (those that have it); None without any."""
+    values = [r[key] for r in runs if key in r]
+    return float(np.nanmedian(values)) if values else None
 
 
 def _pooled(runs: list[dict], key: str) -> dict[str, float] | None:
@@ -265,6 +275,18 @@ def plots(results: dict[str, dict[str, dict]], summ: dict[str, dict], img: Path)
     return ["collab_throughput.png", "collab_timeline.png"]
 
 
+def _idle_replay(summ: dict[str, dict]) -> list[str]:
+    """The paragraph of the replay after a pause (``replay_plans.IDLE``), or nothing for reports without it."""
+    rows = [f"{n}: p50 {a['p50']:.1f} ms, p90 {a['p90']:.1f} ms, p99 {a['p99']:.1f} ms, max {a['max']:.1f} ms "
+            f"({a['n']} plans, {s['plans_cell_gap_s']:.2f} s apart in the cell)"
+            for n, s in summ.items() if (a := s.get("plans_idle")) and s.get("plans_cell_gap_s") is not None]
+    if not rows:
+        return []
+    return ["", f"The same jobs replayed alone once more, each after {replay_plans.IDLE:.1f} s asleep (the planner "
+            "in the cell waits for its next job, and its caches grow cold; the median gap between two jobs of a run "
+            "is given; CPU): " + "; ".join(rows) + "."]
+
+
 def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds: float, img_rel: str) -> list[str]:
     """The collaborative benchmark's section of docs/benchmarks.md."""
     default, measured = summ.get("SPADER", {}), summ.get("SPADER, measured human speed", {})
@@ -319,6 +341,7 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
             f"({a['n']} plans" + (f"; the {m['n']} replans in motion p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms)"
                                    if (m := summ[n].get("plans_alone_moving")) else ")")
             for n, s in summ.items() if (a := s.get("plans_alone"))) + ".",
+        *_idle_replay(summ),
         "",
         f"![throughput]({img_rel}/collab_throughput.png)",
         "",

@@ -1,8 +1,8 @@
-"""The collaborative benchmark's count of protective-stop time by the monitored separation."""
+"""The collaborative benchmark: stop time by the monitored separation, and the plans replayed after a pause."""
 
 import pytest
 
-from bench.collab import STOPPED_BINS, stopped_by_separation
+from bench.collab import STOPPED_BINS, _idle_replay, stopped_by_separation
 
 
 def test_stopped_time_goes_to_the_bin_of_its_separation_and_running_scans_count_nowhere():
@@ -14,3 +14,16 @@ def test_stopped_time_goes_to_the_bin_of_its_separation_and_running_scans_count_
     # 0.01 m for 0.5 s; 0.05 m (a bound goes to the bin above it) for 1 s; 0.12 m for 0.25 s; 0.5 m for 0.25 s;
     # the last row has no duration, the running ones count nowhere
     assert secs == pytest.approx([0.5, 1.0, 0.25, 0.0, 0.25])
+
+
+def test_the_idle_replay_is_reported_only_for_runs_that_measured_it():
+    summ = {
+        "SPADER": {"plans_idle": {"p50": 3.0, "p90": 4.7, "p99": 11.3, "max": 12.5, "n": 128},
+                   "plans_cell_gap_s": 1.19},
+        "operator absent": {"plans_idle": None, "plans_cell_gap_s": None},  # a report written before the replay
+    }
+    (blank, line) = _idle_replay(summ)
+    assert blank == ""
+    assert "SPADER: p50 3.0 ms, p90 4.7 ms, p99 11.3 ms, max 12.5 ms (128 plans, 1.19 s apart in the cell)" in line
+    assert "operator absent" not in line
+    assert _idle_replay({"operator absent": summ["operator absent"]}) == []
