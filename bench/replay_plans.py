@@ -49,7 +49,10 @@ def replay(directories: list[Path], repeat: int = 3, idle: float = IDLE) -> dict
 
     Alone: back to back (the least of ``repeat``), then each once after ``idle`` [s] asleep.
     """
-    records = [r for d in directories for r in recorded_jobs(d) if r["job"].arm is not None and r["error"] is None]
+    recorded = [recorded_jobs(d) for d in directories]
+    records = [r for rs in recorded for r in rs if r["job"].arm is not None and r["error"] is None]
+    # the planner's waits: between any two jobs it ran, within one directory (one run)
+    gaps = np.concatenate([np.diff([r["job"].context.requested for r in rs]) for rs in recorded] + [np.zeros(0)])
     run = auto_planner(load_or_warn(Settings().model)[0])
     for r in records[:3]:  # the first plans of a process load numba's kernels and the model's session
         run(r["job"])
@@ -66,7 +69,6 @@ def replay(directories: list[Path], repeat: int = 3, idle: float = IDLE) -> dict
             "candidates": [(c.detour, c.planner, c.verdict) for c in result.candidates],
             "tool_us": {k: round(v) for k, v in result.result.timings_us.items()},
         })
-    gaps = np.diff([r["job"].context.requested for r in records])
     for r, j in zip(records, jobs, strict=True):
         time.sleep(idle)
         c0 = time.thread_time()

@@ -44,7 +44,8 @@ HOME_POSTURE = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0])  # the posture of 
 ELBOW_SWIVELS = (-1.5, -0.75, 0.0, 0.75, 1.5)  # postures tried: joint 3 (the elbow's swivel) offsets [rad]
 SAMPLE_TRAVEL = 0.02  # tool travel between two samples at most (the certification halves where it must) [m]
 # ... and the change of the tool's velocity: what is read off the samples as a velocity (a link's, the closest
-# point's) is their difference over the interval, so the interval must not hide a braking or a turn
+# point's) is their difference over the interval, so the interval must not hide the tool's braking or turning
+# (a link's own velocity can still change faster than the tool's within one interval)
 SAMPLE_VELOCITY_CHANGE = 0.04  # [m/s]
 MAX_HALVINGS = 4  # an interval is halved at most this often before its bound stands [-]
 IK_TOLERANCE = 1e-3  # a sample the IK cannot bring within this of the path is unreachable [m]
