@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.arm import ArmPath
+from ..core.arm import ArmPath, solved_joints
 from ..core.geometry import FloatArray
 from ..core.kinematics import link_capsules
 from ..core.separation import ArmSeparation
@@ -73,17 +73,22 @@ class TrajectoryFollower:
     def link_velocity(self, link: int, point: FloatArray) -> FloatArray | None:
         """Predicted velocity [m/s] of ``point`` [m] on the arm's ``link`` now, at the override; None without an arm.
 
-        The point keeps its place along the link's segment over ``LINK_VELOCITY_STEP``.
+        The arm is solved as the PLC solves it (``arm.solved_joints``) now and ``LINK_VELOCITY_STEP``
+        of trajectory time ahead (from the first); the point keeps its place along the link's segment.
         """
         if self.arm is None or self.traj is None:
             return None
-        q0 = self.arm.joints_at(self.tau)
-        q1 = self.arm.joints_at(min(self.tau + LINK_VELOCITY_STEP, self.traj.duration))
+        t0 = min(self.tau, self.traj.duration)
+        t1 = min(t0 + LINK_VELOCITY_STEP, self.traj.duration)
+        if t1 <= t0:
+            return np.zeros(3)  # at the end of the trajectory: at rest
+        q0 = solved_joints(self.traj, self.arm, t0)
+        q1 = solved_joints(self.traj, self.arm, t1, seed=q0)
         a, b, _ = link_capsules(np.stack([q0, q1]))
         d = b[0, link] - a[0, link]
         s = float(np.clip((point - a[0, link]) @ d / max(float(d @ d), 1e-12), 0.0, 1.0))
         moved = (a[1, link] + s * (b[1, link] - a[1, link])) - (a[0, link] + s * d)
-        return np.asarray(moved / LINK_VELOCITY_STEP * self.override)
+        return np.asarray(moved / (t1 - t0) * self.override)
 
     def advance(self, dt: float) -> None:
         """Run the clock ``dt`` [s] of real time at the override; take a scheduled trajectory on time."""
