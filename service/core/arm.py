@@ -53,6 +53,9 @@ CREEP_SPEED = 0.03  # the monitor stops an arm allowed less than this (as ``cont
 # How far the flange's capsule's axis is from the tool point (the flange frame's origin) at most [m].
 _FLANGE_AXIS_OFFSET = max(float(np.linalg.norm(LINK_CAPSULES[-1][0])), float(np.linalg.norm(LINK_CAPSULES[-1][1])))
 CHOICE_POINTS = 3  # points of the path (and the goal) at which postures are compared [-]
+# The fastest a posture blends in, on any joint, at the blend's peak: a short move must not swing the elbow (a 2.2 rad
+# swivel over a 0.2 s replan swept it at 1.2 m/s beside a 0.03 m/s tool). Under every iiwa joint's rated speed.
+MAX_POSTURE_RATE = 1.0  # [rad/s]
 
 
 def reach_shortfall(target: FloatArray) -> float:
@@ -67,6 +70,16 @@ def reach_shortfall(target: FloatArray) -> float:
         folded = HOME_POSTURE + np.array([0.0, 0.3, 0.0, -0.5, 0.0, 0.9, 0.0])
         err = min(err, ik.solve(t, folded, folded)[1])
     return 0.0 if err <= IK_TOLERANCE else float(err)
+
+
+def posture_within_rate(start: FloatArray, end: FloatArray, duration: float) -> FloatArray:
+    """``end`` [rad], each joint drawn towards ``start``: the blend over ``duration`` [s] within ``MAX_POSTURE_RATE``.
+
+    ``PostureSchedule``'s smoothstep changes fastest half-way, at 1.5 x the change / the duration.
+    """
+    s, e = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    most = MAX_POSTURE_RATE * max(float(duration), 0.0) / 1.5
+    return np.asarray(s + np.clip(e - s, -most, most))
 
 
 def _smoothstep(x: FloatArray) -> FloatArray:
@@ -317,17 +330,18 @@ def elbow_postures() -> FloatArray:
 def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray, envelope: Envelope) -> FloatArray:
     """The posture for the end of ``traj`` that keeps the arm farthest from ``envelope`` [rad].
 
-    Each of the elbow postures (``HOME_POSTURE`` with joint 3 swivelled by ``ELBOW_SWIVELS``)
-    is blended in from ``start_posture`` along the trajectory; the arm is solved at a few points
-    of it and at the goal, and the posture whose least link separation there is largest wins
-    (the plain ``HOME_POSTURE`` on a tie, and always with nobody in the cell).
+    Each of the elbow postures (``HOME_POSTURE`` with joint 3 swivelled by ``ELBOW_SWIVELS``),
+    as far as the trajectory's duration lets it blend in from ``start_posture``
+    (``posture_within_rate``), is blended in along the trajectory; the arm is solved at a few
+    points of it and at the goal, and the posture whose least link separation there is largest
+    wins (the plain ``HOME_POSTURE`` on a tie, and always with nobody in the cell).
     """
+    start = np.asarray(start_posture, float)
     if envelope.is_empty:
-        return HOME_POSTURE.copy()
+        return posture_within_rate(start, HOME_POSTURE, traj.duration)
     tau = np.linspace(0.0, traj.duration, CHOICE_POINTS + 1)[1:]
     p, _, _ = traj.at_time(tau)
-    ends = elbow_postures()
-    start = np.asarray(start_posture, float)
+    ends = np.stack([posture_within_rate(start, end, traj.duration) for end in elbow_postures()])
     postures = np.stack([PostureSchedule(start, end, traj.duration).at(tau) for end in ends])  # (m, n, 7)
     # every posture's path at once, point by point, each point seeded from that posture's point before
     q = np.empty((len(ends), len(tau), N_JOINTS))
@@ -338,7 +352,7 @@ def choose_posture(traj: Trajectory, seed: FloatArray, start_posture: FloatArray
     flat = q.reshape(-1, N_JOINTS)
     err = np.linalg.norm(tool_position(flat).reshape(q.shape[0], -1, 3) - p[None], axis=2).max(axis=1)
     sep = _separations(flat, envelope)[0].reshape(q.shape[0], -1).min(axis=1)
-    best, best_sep = HOME_POSTURE.copy(), -np.inf
+    best, best_sep = ends[0].copy(), -np.inf
     for end, e, d in zip(ends, err, sep, strict=True):
         if e <= IK_TOLERANCE and d > best_sep + 1e-3:
             best, best_sep = end, float(d)

@@ -8,11 +8,13 @@ import pytest
 from service.core import ik
 from service.core.arm import (
     HOME_POSTURE,
+    MAX_POSTURE_RATE,
     SAMPLE_TRAVEL,
     SAMPLE_VELOCITY_CHANGE,
     PostureSchedule,
     choose_posture,
     least_duration,
+    posture_within_rate,
     predict,
     predict_speed,
     sample_times,
@@ -289,3 +291,26 @@ def test_samples_are_spaced_by_the_tools_travel_and_velocity_change_not_by_the_c
     by_the_clock = traj.duration * 0.23 / SAMPLE_TRAVEL  # time-even samples at the top speed
     assert len(tau) <= 1.5 * max(travel[-1] / SAMPLE_TRAVEL, change[-1] / SAMPLE_VELOCITY_CHANGE) + 2
     assert len(tau) < by_the_clock / 4
+
+
+def test_a_short_move_blends_its_posture_in_no_faster_than_the_rate_bound() -> None:
+    """A 0.2 s replan beside the elbow: the posture moves at most MAX_POSTURE_RATE, so the elbow is not swung."""
+    env = build_envelope(BESIDE_THE_ELBOW, hand_radius=HAND)
+    z = np.zeros(3)
+    short = from_knots([(GOAL, z, z), (GOAL + np.array([0.006, 0.0, 0.0]), z, z)], [0.2])
+    seed, _ = ik.solve(GOAL, HOME_POSTURE, HOME_POSTURE)
+    swivelled = HOME_POSTURE + np.array([0.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0])
+    for start in (HOME_POSTURE, swivelled):
+        end = choose_posture(short, seed, start, env)
+        assert np.max(np.abs(end - start)) <= MAX_POSTURE_RATE * short.duration / 1.5 + 1e-12
+        assert np.max(np.abs(choose_posture(short, seed, start, Envelope.empty()) - start)) <= \
+            MAX_POSTURE_RATE * short.duration / 1.5 + 1e-12
+    # the rate the arm's joints then move at, solved every millisecond as the PLC does
+    end = choose_posture(short, seed, swivelled, env)
+    tau = np.arange(0.0, short.duration + 1e-9, 1e-3)
+    q, err = ik.solve_path(short.at_time(tau)[0], ik.solve(GOAL, seed, swivelled)[0],
+                           PostureSchedule(swivelled, end, short.duration).at(tau))
+    assert err <= ik.TOLERANCE
+    assert float(np.max(np.abs(np.diff(q, axis=0)) / 1e-3)) <= 2 * MAX_POSTURE_RATE
+    # a move long enough keeps the whole choice: the redundancy test's swivel is not cut
+    assert posture_within_rate(HOME_POSTURE, swivelled, 2.5)[2] == swivelled[2]
