@@ -62,6 +62,10 @@ class Settings(BaseSettings):
     planner_process: bool = True
     # ... and its niceness above the service's (0: the same priority; docs/benchmarks.md compares +5 in the cell)
     planner_niceness: int = Field(default=0, ge=0, le=19)
+    # the whole-arm plan's time budget: a detour is planned only while the time spent and the longest candidate so far
+    # fit in it (the first candidate always is; service/core/arm_plan.py). 8 ms: issue 9's 10 ms at the p99, less
+    # room for the winner's certification after the candidates [s]
+    plan_budget: float = Field(default=0.008, gt=0.0, le=1.0)
     # a directory: every plan job is written there as it finishes, with its times, for replay offline
     # (`python -m bench.replay_plans DIR`); pickles of this version's classes, read only by this code
     plan_record: Path | None = None

@@ -209,7 +209,7 @@ class Controller:
         return ArmProblem(seed=np.asarray(seed, float), posture=np.asarray(posture, float), body=est.predicted,
                           reaction_time=self.reaction_time, sensing_z=est.sensing_z,
                           band=v.update_band if v is not None else 0.0, params=self.settings.ssm,
-                          measured_speed=self.measured_speed)
+                          measured_speed=self.measured_speed, budget=self.settings.plan_budget)
 
     def _follow(self, now: Now, dt: float, human_problem: str | None, fb: Feedback, planned_speed: float) -> None:
         """Advance the moving arm under the monitor; stop it on any fault, end the move at its goal."""

@@ -8,7 +8,9 @@ only; when the first finds no plan, none is asked for, as a detour keeps the req
 clearance too); a detour whose clearance the first
 candidate keeps itself is not asked for (the proposals would give that path back), nor one cut
 (by the ends' own distance from the person) to a clearance already planned for, and a
-candidate whose trajectory was judged before is not judged again. Each gets the posture that
+candidate whose trajectory was judged before is not judged again, and none is asked for once the time
+spent and the longest candidate so far would not fit in ``ArmProblem.budget`` (an anytime rule: the
+first candidate is always planned; the clock is ``ArmProblem.clock``). Each gets the posture that
 keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
 samples (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
 the monitor's override along it is predicted (``arm.predict_speed``). The candidate that reaches
@@ -22,6 +24,9 @@ not predicted at all. The winner's whole arm is certified between the samples to
 from __future__ import annotations
 
 import itertools
+import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -63,6 +68,8 @@ class ArmProblem:
     params: SsmParameters = field(default_factory=SsmParameters)
     link_clearance: float = LINK_CLEARANCE  # [m]
     detours: tuple[float, ...] = DETOURS  # [m]
+    budget: float = math.inf  # the planning time a detour must fit in, with the time spent [s]
+    clock: Callable[[], float] = time.perf_counter  # [s]
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,8 +152,16 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
     asked: list[float] = []  # the clearances planned for [m]
     # a detour keeps farther from the person along the way, but the ends are where they are
     ends = min(float(problem.envelope.distance(problem.start)), float(problem.envelope.distance(problem.goal)))
+    began = arm.clock()
+    longest, last = 0.0, began  # the longest candidate so far, and when the last one began [s]
     for detour in arm.detours:
         clearance = problem.clearance + detour
+        now = arm.clock()
+        longest, last = max(longest, now - last), now
+        if detour > 0.0 and (now - began) + longest > arm.budget:
+            rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),
+                                      f"not planned: over the {arm.budget * 1e3:.0f} ms budget"))
+            break  # another candidate would take the plan past its budget: the ones judged are ranked
         if detour > 0.0:
             clearance = min(clearance, ends - 1e-3)
             if clearance <= problem.clearance + 0.02:

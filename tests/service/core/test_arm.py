@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -314,3 +316,28 @@ def test_a_short_move_blends_its_posture_in_no_faster_than_the_rate_bound() -> N
     assert float(np.max(np.abs(np.diff(q, axis=0)) / 1e-3)) <= 2 * MAX_POSTURE_RATE
     # a move long enough keeps the whole choice: the redundancy test's swivel is not cut
     assert posture_within_rate(HOME_POSTURE, swivelled, 2.5)[2] == swivelled[2]
+
+
+class _Clock:
+    """A clock that advances ``step`` [s] at every reading."""
+
+    def __init__(self, step: float) -> None:
+        self.now, self.step = 0.0, step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
+
+
+def test_no_detour_is_planned_past_the_budget_and_the_first_candidate_still_is() -> None:
+    """The case where a detour wins: with each candidate taking 5 ms and 8 ms to spend, only the first is planned."""
+    start, goal, env, arm = _hand_beside_a_straight_move()
+    model = WaypointModel.load(SHIPPED_MODEL)
+    ample = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.1, clock=_Clock(0.005)), model)
+    assert any(c.detour > 0.0 and c.verdict in ("chosen", "slower") for c in ample.candidates)
+    tight = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.008, clock=_Clock(0.005)), model)
+    assert tight.ok, tight.reason  # the first candidate, verified
+    assert [c.detour for c in tight.candidates if c.verdict in ("chosen", "slower")] == [0.0]
+    cut = [c for c in tight.candidates if c.verdict.startswith("not planned")]
+    assert len(cut) == 1 and cut[0].detour == DETOURS[1] and "8 ms budget" in cut[0].verdict
+    assert tight.path is not None and tight.path.certified and tight.path.bound >= arm.link_clearance
