@@ -188,7 +188,10 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
 
 
 def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
-    """The worst whole-arm planning figures over the runs [ms]: p50, p99 in the planner and on a CPU, p99 overall, n."""
+    """The worst whole-arm planning figures over the runs [ms]: p50, p99 in the planner and on a CPU, p99 overall, n.
+
+    Also the plans whose detours the budget cut, summed over the runs (when the runs report them).
+    """
     stats = [r.get("plan_ms", {}).get("whole_arm") for r in runs]
     stats = [s for s in stats if s]
     if not stats:
@@ -196,7 +199,8 @@ def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
     return {"p50": max(s["p50"] for s in stats), "p99": max(s["p99"] for s in stats),
             "cpu_p50": max(s.get("cpu_p50", float("nan")) for s in stats),
             "cpu_p99": max(s.get("cpu_p99", float("nan")) for s in stats),
-            "p99_wall": max(s["p99_wall"] for s in stats), "n": sum(s["n"] for s in stats)}
+            "p99_wall": max(s["p99_wall"] for s in stats), "n": sum(s["n"] for s in stats),
+            **({"budget_cut": sum(s["budget_cut"] for s in stats)} if all("budget_cut" in s for s in stats) else {})}
 
 
 def _worst(runs: list[dict], key: str) -> dict[str, float] | None:
@@ -327,7 +331,8 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         "the work itself): " + "; ".join(
             f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner (on a CPU p50 {m['cpu_p50']:.1f} ms, "
             f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result "
-            f"({m['n']:.0f} plans)" for n, m in plans) + ".",
+            f"({m['n']:.0f} plans" + (f", {m['budget_cut']:.0f} with detours cut by the planning budget"
+                                      if "budget_cut" in m else "") + ")" for n, m in plans) + ".",
         "",
         "The service's control task beside it (`GET /v1/cell` `tick_lateness_ms`, 100 Hz ticks, worst run): "
         + "; ".join(

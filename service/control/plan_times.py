@@ -17,15 +17,20 @@ class PlanTimes:
 
     def __init__(self, kept: int = PLAN_TIMES_KEPT) -> None:
         self._times: deque[tuple[float, float, float, bool]] = deque(maxlen=kept)
+        self.budget_cut = 0  # whole-arm plans whose detours the planning budget cut [-]
 
     def record(self, outcome: PlanOutcome) -> None:
         """A plan that came back (an error is not a planning time)."""
         if outcome.error is None:
             self._times.append((outcome.compute, outcome.cpu, outcome.seconds, outcome.job.arm is not None))
             METRICS.plan_seconds.observe(outcome.seconds)
+            candidates = getattr(outcome.result, "candidates", ())
+            self.budget_cut += any(c.verdict.startswith("not planned: over") for c in candidates)
 
     def stats(self) -> dict[str, dict[str, float]]:
         """Planning time [ms], whole-arm and tool-only: in the planner, on a CPU, overall, and n.
+
+        Whole-arm also counts the plans whose detours the budget cut (``budget_cut``).
 
         p50 / p99 / max in the planner, p50 / p99 on a CPU, p99 overall. In the planner is its wall
         clock (preempted by the cell's other processes; on a CPU is the work itself); ``p99_wall``
@@ -39,4 +44,6 @@ class PlanTimes:
                              "max": float(kept[:, 0].max()), "cpu_p50": float(np.percentile(kept[:, 1], 50)),
                              "cpu_p99": float(np.percentile(kept[:, 1], 99)),
                              "p99_wall": float(np.percentile(kept[:, 2], 99)), "n": float(len(kept))}
+                if whole:
+                    out[name]["budget_cut"] = float(self.budget_cut)
         return out
