@@ -158,10 +158,6 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
         clearance = problem.clearance + detour
         now = arm.clock()
         longest, last = max(longest, now - last), now
-        if detour > 0.0 and (now - began) + longest > arm.budget:
-            rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),
-                                      f"not planned: over the {arm.budget * 1e3:.0f} ms budget"))
-            break  # another candidate would take the plan past its budget: the ones judged are ranked
         if detour > 0.0:
             clearance = min(clearance, ends - 1e-3)
             if clearance <= problem.clearance + 0.02:
@@ -173,6 +169,10 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
         if detour > 0.0 and first is not None and first.verification is not None and \
                 first.verification.clearance_bound >= clearance:
             continue  # the first candidate keeps this clearance itself: no path farther from the person to ask for
+        if detour > 0.0 and (now - began) + longest > arm.budget:
+            rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),
+                                      f"not planned: over the {arm.budget * 1e3:.0f} ms budget"))
+            break  # another candidate would take the plan past its budget: the ones judged are ranked
         asked.append(clearance)
         result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp",
                       proposer if detour == 0.0 else _first_proposals(proposer))

@@ -334,10 +334,11 @@ def test_no_detour_is_planned_past_the_budget_and_the_first_candidate_still_is()
     start, goal, env, arm = _hand_beside_a_straight_move()
     model = WaypointModel.load(SHIPPED_MODEL)
     ample = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.1, clock=_Clock(0.005)), model)
-    assert any(c.detour > 0.0 and c.verdict in ("chosen", "slower") for c in ample.candidates)
+    detours = [c.detour for c in ample.candidates if c.detour > 0.0 and c.verdict in ("chosen", "slower")]
+    assert detours  # with the time, a detour is planned and judged
     tight = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.008, clock=_Clock(0.005)), model)
     assert tight.ok, tight.reason  # the first candidate, verified
     assert [c.detour for c in tight.candidates if c.verdict in ("chosen", "slower")] == [0.0]
     cut = [c for c in tight.candidates if c.verdict.startswith("not planned")]
-    assert len(cut) == 1 and cut[0].detour == DETOURS[1] and "8 ms budget" in cut[0].verdict
+    assert len(cut) == 1 and cut[0].detour == min(detours) and "8 ms budget" in cut[0].verdict
     assert tight.path is not None and tight.path.certified and tight.path.bound >= arm.link_clearance
