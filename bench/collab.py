@@ -39,7 +39,7 @@ from tqdm import tqdm
 
 from bench import replay_plans, waiting
 from bench.doc import write_between
-from simulator.cell import CellRun, run_cell
+from simulator.cell import CellRun, generic_reason, run_cell
 from simulator.record import in_motion, true_separation
 from simulator.record import load as record_rows
 from simulator.scenarios import COLLAB_SECONDS, collab
@@ -152,7 +152,7 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
         for r in runs:
             for m in r["moves"]:
                 if m["state"] in ("failed", "timed out"):
-                    key = f"{m['state']}: {_generic(m['reason'])}"
+                    key = f"{m['state']}: {generic_reason(m['reason'])}"
                     reasons[key] = reasons.get(key, 0) + 1
             for k, v in r["waiting_s_by_reason"].items():
                 waits[k] = waits.get(k, 0.0) + v
@@ -222,12 +222,6 @@ def _pooled(runs: list[dict], key: str) -> dict[str, float] | None:
         return None
     return {"p50": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "p99": float(np.percentile(ms, 99)),
             "max": float(np.max(ms)), "n": len(ms)}
-
-
-def _generic(reason: str) -> str:
-    import re
-
-    return re.sub(r"-?\d+(\.\d+)?", "#", reason)[:90]
 
 
 def plots(results: dict[str, dict[str, dict]], summ: dict[str, dict], img: Path) -> list[str]:

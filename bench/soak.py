@@ -28,7 +28,7 @@ from bench.doc import write_between
 from gateway.tags import FEEDBACK_COUNT, SETPOINT_COUNT
 from service.core.grid import DEFAULT_GRID
 from simulator import start as start_file
-from simulator.cell import STARTUP_TIMEOUT, free_port, processes, wait_ready
+from simulator.cell import STARTUP_TIMEOUT, free_port, generic_reason, processes, wait_ready
 from simulator.record import contacts, tool_speed, true_separation
 from simulator.record import in_motion as arm_in_motion
 from simulator.scenarios import SOAK, SOAK_SECONDS
@@ -63,6 +63,7 @@ def run(seconds: float, out: Path) -> dict:
     }
     rng = np.random.default_rng(11)
     moves = {"done": 0, "failed": 0, "timed_out": 0}
+    timed_out_waits: dict[str, float] = {}  # where the moves that timed out spent their time, by reason [s]
     durations: list[float] = []
     stop = threading.Event()
     polls = {"cell": 0, "frames": 0}
@@ -104,14 +105,22 @@ def run(seconds: float, out: Path) -> dict:
                 goal = rng.uniform(DEFAULT_GRID.box_lo + 0.05, DEFAULT_GRID.box_hi - 0.05)
                 sent = time.time()
                 move = client.post("/v1/moves", json={"goal": goal.tolist()}).json()
-                state = "sent"
+                state, waited, last = "sent", {}, sent
                 while time.time() - sent < MOVE_TIMEOUT:
-                    state = client.get(f"/v1/moves/{move['id']}").json()["state"]
+                    now_state = client.get(f"/v1/moves/{move['id']}").json()
+                    state, now = now_state["state"], time.time()
+                    if state in ("waiting", "stopped", "planning"):
+                        why = f"{state}: {generic_reason(now_state['reason'])}"
+                        waited[why] = waited.get(why, 0.0) + (now - last)
+                    last = now
                     if state in ("done", "failed"):
                         break
                     time.sleep(0.1)
                 key = state if state in ("done", "failed") else "timed_out"
                 moves[key] += 1
+                if key == "timed_out":
+                    for why, secs in waited.items():
+                        timed_out_waits[why] = timed_out_waits.get(why, 0.0) + secs
                 if key == "done":
                     durations.append(time.time() - sent)
                 bar.n = int(min(time.time() - start, seconds))
@@ -140,6 +149,7 @@ def run(seconds: float, out: Path) -> dict:
         "tick_lateness_ms": cell["tick_lateness_ms"], "rss_mib_after_warm_up": rss0, "rss_mib_end": rss1,
         "scans": len(rows), "http_polls": polls["cell"], "view_frames": polls["frames"],
         "mbpoll_masters": len(masters), "processes_alive_at_end": alive,
+        "timed_out_waits_s": dict(sorted(timed_out_waits.items(), key=lambda kv: -kv[1])),
     }
 
 
@@ -186,6 +196,13 @@ def markdown(r: dict) -> str:
         "|---|---:|",
         *[f"| {k} | {v} |" for k, v in sorted(r["stop_reasons"].items(), key=lambda kv: -kv[1])],
         "",
+        *([f"Where the {r['moves']['timed_out']} moves that timed out spent their {MOVE_TIMEOUT:.0f} s (seconds over "
+           "all of them, by the move's state and reason, numbers left out):",
+           "",
+           "| state: reason | seconds |",
+           "|---|---:|",
+           *[f"| {k} | {v:.1f} |" for k, v in r["timed_out_waits_s"].items()],
+           ""] if r.get("timed_out_waits_s") else []),
         END,
     ]
     return "\n".join(lines)

@@ -207,7 +207,7 @@ def run_task(client: httpx.Client, run: CellRun, t0: float, say: Callable[[str],
                 events.poll(client, say)
             state = client.get(f"/v1/moves/{move['id']}").json()
             if state["state"] in ("waiting", "stopped", "planning"):
-                key = f"{state['state']}: {_generic(state['reason'])}"
+                key = f"{state['state']}: {generic_reason(state['reason'])}"
                 waited[key] = waited.get(key, 0.0) + (now - last)
             last = now
             if state["state"] in ("done", "failed"):
@@ -232,7 +232,7 @@ def run_task(client: httpx.Client, run: CellRun, t0: float, say: Callable[[str],
     return records
 
 
-def _generic(reason: str) -> str:
+def generic_reason(reason: str) -> str:
     """A reason without its numbers, so that waits can be summed by kind."""
     import re
 
