@@ -24,8 +24,7 @@ class PlanTimes:
         if outcome.error is None:
             self._times.append((outcome.compute, outcome.cpu, outcome.seconds, outcome.job.arm is not None))
             METRICS.plan_seconds.observe(outcome.seconds)
-            candidates = getattr(outcome.result, "candidates", ())
-            self.budget_cut += any(c.verdict.startswith("not planned: over") for c in candidates)
+            self.budget_cut += bool(getattr(outcome.result, "budget_cut", False))  # whole-arm plans only
 
     def stats(self) -> dict[str, dict[str, float]]:
         """Planning time [ms], whole-arm and tool-only: in the planner, on a CPU, overall, and n.

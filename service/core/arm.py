@@ -136,7 +136,7 @@ def solved_joints(traj: Trajectory, path: ArmPath, tau: float, seed: FloatArray 
     (default: the samples' joints interpolated there). Between samples the interpolated joints
     are a chord of the arm's motion; their difference over a short time under-estimates how
     fast a link moves where the IK turns it faster than the tool (measured over 210 recorded
-    plans: by up to 0.086 m/s at a link's end).
+    plans against the IK every 4 ms: by up to 0.42 m/s at a link's end, p99 0.24 m/s).
     """
     p, _, _ = traj.at_time(np.array([float(tau)]))
     start = path.joints_at(tau) if seed is None else np.asarray(seed, dtype=float)

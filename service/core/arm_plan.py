@@ -52,6 +52,7 @@ DETOUR_WORTH = 0.15  # detours are tried when the monitor is predicted to make a
 # No link of a planned arm touches the person (certified); how near it may come while moving is the monitor's
 # to say (S_p, at least 0.14 m standing here), and the speed prediction counts where it would stop the arm.
 LINK_CLEARANCE = 0.0  # [m]
+OVER_BUDGET = "not planned: over the"  # the verdict of a detour the budget cut begins so [-]
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +99,11 @@ class ArmPlan:
     def ok(self) -> bool:
         """True when a candidate was verified, tool and arm."""
         return self.result.ok and self.path is not None
+
+    @property
+    def budget_cut(self) -> bool:
+        """True when the planning budget cut a detour (``ArmProblem.budget``)."""
+        return any(c.verdict.startswith(OVER_BUDGET) for c in self.candidates)
 
     @property
     def trajectory(self):  # noqa: ANN201 - the tool's Trajectory, or None
@@ -171,7 +177,7 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
             continue  # the first candidate keeps this clearance itself: no path farther from the person to ask for
         if detour > 0.0 and (now - began) + longest > arm.budget:
             rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),
-                                      f"not planned: over the {arm.budget * 1e3:.0f} ms budget"))
+                                      f"{OVER_BUDGET} {arm.budget * 1e3:.0f} ms budget"))
             break  # another candidate would take the plan past its budget: the ones judged are ranked
         asked.append(clearance)
         result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp",
