@@ -13,8 +13,9 @@ and task are played under each policy:
 * SSM on the direct path: speed scaling, no replanning (``SPADER_MOTION_POLICY=ssm-direct``);
 * SPADER: whole-arm, monitor-aware replanning and SSM, the default;
 * SPADER with the operator's monitored speed (``SPADER_SSM_HUMAN_SPEED=measured``);
-* SPADER with its planner process at niceness +5 (``SPADER_PLANNER_NICENESS=5``): the plan's time in
-  the cell and the control task's tick lateness beside the default's (the planner at the service's priority);
+* SPADER time-shared (``SPADER_REALTIME_PRIORITY=0``): the cell runs the control loop at SCHED_FIFO 20 and
+  the planner at 19 (``simulator.cell.CELL_SERVICE_DEFAULTS``); here both as the operating system schedules
+  any process, beside the cell's other processes on the same cores: the plan's time and the ticks' lateness;
 * SPADER with the monitored stop at 5 m/s^2 instead of 2 (``SPADER_SSM_STOP_DECELERATION=5``): what the slope of
   S_p(v) costs, v_h / a_s being most of it. Not a default: a_s must come from the arm's stopping data.
 
@@ -65,9 +66,8 @@ POLICIES = (
     Policy("ssm-direct", "SSM, direct path", True, {"SPADER_MOTION_POLICY": "ssm-direct"}),
     Policy("spader", "SPADER", True, {}),
     Policy("spader-measured", "SPADER, measured human speed", True, {"SPADER_SSM_HUMAN_SPEED": "measured"}),
-    # the default's planner process at a lower priority, as it was before: the plan's tail and the control task's
-    # ticks beside the default's
-    Policy("spader-nice5", "SPADER, planner at niceness +5", True, {"SPADER_PLANNER_NICENESS": "5"}),
+    # the cell's service time-shared, as before: what SCHED_FIFO buys the plan's time and costs the control task's ticks
+    Policy("spader-timeshared", "SPADER, time-shared", True, {"SPADER_REALTIME_PRIORITY": "0"}),
     # what S_p's slope costs: v_h / a_s is 1.0 s of it at the default a_s; an arm whose stopping data certify a
     # faster monitored stop may set it (not the default: the integrator's risk assessment decides)
     Policy("spader-stop5", STOP5, True, {"SPADER_SSM_STOP_DECELERATION": "5"}),
@@ -171,6 +171,7 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "peak_hand_speed_mps": max((r.get("operator_peak_speed_mps", 0.0) for r in runs), default=0.0),
             "replans": sum(r["replans"] for r in runs),
             "plan_ms": _plan_ms(runs),
+            "scheduling": _scheduling(runs),
             "tick_lateness_ms": _worst(runs, "tick_lateness_ms"),
             "plans_alone": _pooled(runs, "plans_alone_cpu_ms"),
             "plans_alone_moving": _pooled(runs, "plans_alone_cpu_ms_moving"),
@@ -185,6 +186,19 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
     for v in out.values():
         v["ratio_to_absent"] = v["moves_per_minute"] / base if base > 0 else float("nan")
     return out
+
+
+def _scheduling(runs: list[dict]) -> str:
+    """How the runs' service scheduled its control loop and planner (``GET /v1/cell`` ``scheduling``), in words."""
+    seen = []
+    for r in runs:
+        s = r.get("scheduling") or {}
+        text = f"loop {s.get('control_loop', '?')}, planner {s.get('planner', '?')}"
+        if "refused" in s:
+            text += f" ({s['refused']})"
+        if text not in seen:
+            seen.append(text)
+    return " / ".join(seen)
 
 
 def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
@@ -315,14 +329,15 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
                      f"{s['failed']} / {s['timed_out']} | {s['standstill_s']:.1f} | {s['collisions']} | {sep} | "
                      f"{s['replans']} |")
     hand = max((s["peak_hand_speed_mps"] for s in summ.values()), default=0.0)
-    plans = [(n, s["plan_ms"]) for n, s in summ.items() if s.get("plan_ms")]
+    plans = [(f"{n} ({s['scheduling']})" if s.get("scheduling") else n, s["plan_ms"])
+             for n, s in summ.items() if s.get("plan_ms")]
     lines += [
         "",
         f"The operator's fastest keypoint in the files played: {hand:.2f} m/s.",
         "",
         "Whole-arm planning in the cell (`GET /v1/cell` `plan_ms`, worst run of each policy; goal: p99 at most "
-        "10 ms; in the planner is its wall clock, preempted by the cell's other processes on 2 cores, on a CPU "
-        "the work itself): " + "; ".join(
+        "10 ms; in the planner is its wall clock, preempted by the cell's other processes on 2 cores unless it runs "
+        "at SCHED_FIFO, on a CPU the work itself): " + "; ".join(
             f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner (on a CPU p50 {m['cpu_p50']:.1f} ms, "
             f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result "
             f"({m['n']:.0f} plans" + (f", {m['budget_cut']:.0f} with detours cut by the planning budget"

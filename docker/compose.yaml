@@ -37,6 +37,9 @@ services:
 
   serve:
     <<: *image
+    # Time-shared (SPADER_REALTIME_PRIORITY 0, the service's default), unlike `spader cell`: on this engine (cgroup v1)
+    # a container gets no real-time runtime unless dockerd runs with --cpu-rt-runtime, and SCHED_FIFO is refused even
+    # with cap_add SYS_NICE. Where the engine grants it: cap_add [SYS_NICE], cpu_rt_runtime, SPADER_REALTIME_PRIORITY.
     command: ["serve", "--port", "8000", "--gateway-port", "5020"]
     environment:
       SPADER_TOKEN: "${SPADER_TOKEN:?set by make compose}"

@@ -16,6 +16,7 @@ import secrets
 import sys
 import time
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -37,6 +38,7 @@ from .control import (
     Replanner,
     SystemClock,
     auto_planner,
+    scheduling,
     warm_up,
 )
 from .limits import BodySizeLimit
@@ -89,7 +91,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     controller = Controller(settings)
     link = PlcLink(settings.gateway_host, settings.gateway_port, settings.source_address)
     log.info("planner warmed up in %.2f s", warm_up(model))
-    process = PlannerProcess(settings.model, settings.planner_niceness) if settings.planner_process else None
+    process = PlannerProcess(settings.model, settings.planner_niceness,
+                             max(settings.realtime_priority - 1, 0)) if settings.planner_process else None
     if process is not None:
         log.info("planner process started and warmed up in %.2f s", await process.start())
     replanner = Replanner(auto_planner(model), process=process, record=settings.plan_record)
@@ -105,6 +108,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     # after the switch interval (5 ms by default): 1 ms bounds what planning adds to a tick and to T_r.
     switch_interval = sys.getswitchinterval()
     sys.setswitchinterval(GIL_SWITCH_INTERVAL)
+    was = scheduling.describe()
+    loop.scheduling = await _schedule(settings.realtime_priority, process)
+    log.info("control loop %s, planner %s", loop.scheduling["control_loop"], loop.scheduling["planner"])
     task = loop.start()
     try:
         yield
@@ -114,6 +120,28 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
             await task
         await replanner.close()
         sys.setswitchinterval(switch_interval)
+        scheduling.restore(was)
+
+
+async def _schedule(priority: int, process: PlannerProcess | None) -> dict[str, str]:
+    """The loop's thread at ``SCHED_FIFO`` ``priority`` (0: as it is), its helper threads time-shared; what holds.
+
+    The planner process set its own priority as it started (one below). A thread inherits its creator's: the
+    loop's default executor (``asyncio.to_thread``: ``POST /v1/plan``, the plan record's files) resets its own.
+    """
+    refused = None
+    if priority > 0:
+        # uvloop's libuv thread pool starts all its threads at its first lookup: started now, they stay time-shared
+        await asyncio.get_running_loop().getaddrinfo("127.0.0.1", None)
+        refused = scheduling.realtime(priority, "the control loop")
+        asyncio.get_running_loop().set_default_executor(
+            ThreadPoolExecutor(thread_name_prefix="spader-helper", initializer=scheduling.time_shared))
+    planner = await process.scheduling_policy() if process is not None else None
+    out = {"control_loop": str(scheduling.describe()),
+           "planner": str(planner) if planner is not None else "a thread of the service's, time-shared"}
+    if refused is not None:
+        out["refused"] = refused
+    return out
 
 
 planning = APIRouter(prefix="/v1", tags=["planning"])

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, SecretStr, model_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from gateway.client import EventLoop, Port
@@ -62,6 +62,10 @@ class Settings(BaseSettings):
     planner_process: bool = True
     # ... and its niceness above the service's (0: the same priority; docs/benchmarks.md compares +5 in the cell)
     planner_niceness: int = Field(default=0, ge=0, le=19)
+    # SCHED_FIFO priority of the control loop's thread, the planner process one below it (service/control/scheduling.py;
+    # under 50 leaves a PREEMPT_RT kernel's interrupt threads above them); 0: time-shared, the operating system's
+    # default. The simulated cell, which shares its cores with the emulated plant, asks for 20 (simulator/cell.py).
+    realtime_priority: int = Field(default=0, ge=0, le=98)
     # the whole-arm plan's time budget: a detour is planned only while the time spent and the longest candidate so far
     # fit in it (the first candidate always is; service/core/arm_plan.py). 8 ms: issue 9's 10 ms at the p99, less
     # room for the winner's certification after the candidates [s]
@@ -73,6 +77,14 @@ class Settings(BaseSettings):
     max_http_connections: int = Field(default=64, ge=4, le=4096)  # beyond this uvicorn answers 503 [-]
     token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open
     event_loop: EventLoop = "uvloop"  # the service's event loop, and uvicorn's
+
+    @field_validator("realtime_priority")
+    @classmethod
+    def _room_below(cls, v: int) -> int:
+        if v == 1:
+            raise ValueError("1 leaves no real-time priority below it for the planner process: 0 (time-shared) "
+                             "or 2 to 98")
+        return v
 
     @model_validator(mode="after")
     def _approach_speeds(self) -> Settings:

@@ -80,6 +80,7 @@ def cell_view(loop: ControlLoop, lateness_window: float | None = None) -> dict[s
             int(lateness_window / loop.period) if lateness_window else None),
         "reaction_path_us": c.latency.stages(),
         "plan_ms": c.plan_times.stats(),
+        "scheduling": loop.scheduling,
     }
 
 

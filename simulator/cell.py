@@ -106,6 +106,12 @@ def wait_ready(client: httpx.Client, procs: dict[str, subprocess.Popen], timeout
     raise TimeoutError("the cell did not come up")
 
 
+# Settings of `spader serve` in the cell unless the environment or the run gives its own. On one machine the service
+# shares its cores with the emulated plant (the PLC and the pybullet arm), which a real cell runs on hardware of its
+# own: the control loop at SCHED_FIFO 20 and the planner at 19 (service/control/scheduling.py) stand for that.
+CELL_SERVICE_DEFAULTS = {"SPADER_REALTIME_PRIORITY": "20"}
+
+
 @dataclass(frozen=True, eq=False)
 class CellRun:
     """One run: the operator (None: nobody in the cell), the task, how long at most, the service's settings."""
@@ -269,7 +275,8 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
         "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
     token = secrets.token_urlsafe(24)  # a fresh bearer token per run, shared through the environment only
-    with processes(commands, out / "logs", {"SPADER_TOKEN": token, **run.service_env}) as procs:
+    defaults = {k: v for k, v in CELL_SERVICE_DEFAULTS.items() if k not in os.environ}
+    with processes(commands, out / "logs", {"SPADER_TOKEN": token, **defaults, **run.service_env}) as procs:
         moves, cell, t0 = _drive(run, out, url, token, t0_file, say, printer, procs, view=view, modbus_port=gw_port)
     return _report(run, out, record, moves, cell, t0)  # the PLC has closed its record
 
@@ -397,6 +404,7 @@ def summarise(run: CellRun, rows: list[dict], moves: list[MoveRecord], cell: dic
         "reaction_time_s": cell.get("reaction_time"),
         "plan_ms": cell.get("plan_ms"),
         "tick_lateness_ms": cell.get("tick_lateness_ms"),  # the service's control task, over the samples it keeps
+        "scheduling": cell.get("scheduling"),  # the control loop's and the planner's, as in effect
         "service_settings": run.service_env,
         "events": events,
     }

@@ -39,6 +39,8 @@ class ControlLoop:
         self.period = controller.settings.tick_period
         self.task: asyncio.Task[None] | None = None
         self._feedback: Feedback | None = None
+        # how the loop's thread and the planner are scheduled, as in effect (``control.scheduling``), with any refusal
+        self.scheduling: dict[str, str] = {}
         link.on_written = self._written
 
     def _written(self, waited: float, took: float) -> None:

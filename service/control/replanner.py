@@ -9,7 +9,8 @@ Off the loop is a worker thread, or in the service a worker process (``PlannerPr
 plan holds the GIL between its numba kernels for tens of milliseconds, and the loop that
 waits for it to read a feedback block or a human update adds that to the reaction time. A
 process can run at a lower priority (``Settings.planner_niceness``; by default the same: a niced planner
-waited for the CPU in the cell's bursts, and the control loop, which sleeps between ticks, kept them at either).
+waited for the CPU in the cell's bursts, and the control loop, which sleeps between ticks, kept them at either),
+or at a real-time one, one below the control loop's (``Settings.realtime_priority``, ``control.scheduling``).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import numpy as np
 from ..core.arm_plan import ArmPlan, ArmProblem, plan_arm
 from ..core.geometry import FloatArray
 from ..core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
+from . import scheduling
 
 SLOW_PLAN = 0.05  # plans slower than this are logged [s]
 log = logging.getLogger("spader.replanner")
@@ -145,14 +147,19 @@ def _end_with_parent(parent: int) -> None:
         os._exit(0)
 
 
-def _start_worker(model_path: str | None, niceness: int, parent: int) -> None:
-    """In a new planner process: end with ``parent``, lower its priority, load the model, warm up."""
+def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_priority: int = 0) -> None:
+    """In a new planner process: end with ``parent``, set its priority, load the model, warm up.
+
+    ``realtime_priority`` > 0: ``SCHED_FIFO`` at that priority (a refusal is logged, and it runs time-shared).
+    """
     global _WORKER_PLANNER
     from ..mlp import load_or_warn
 
     _end_with_parent(parent)
     with contextlib.suppress(OSError):
         os.nice(niceness)
+    if realtime_priority > 0:
+        scheduling.realtime(realtime_priority, "the planner process")
     model, _ = load_or_warn(model_path) if model_path is not None else (None, "")
     warm_up(model)
     _WORKER_PLANNER = auto_planner(model)
@@ -174,24 +181,30 @@ def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
 class PlannerProcess:
     """The planner in a process of its own (spawned, ``niceness`` nicer than this one), with the model ``model_path``.
 
+    ``realtime_priority`` > 0: the process runs at ``SCHED_FIFO`` with that priority (``control.scheduling``).
     A process that dies is replaced for the next job; the job it had fails (a protective stop). It ends with
     the service, however that ends (``_end_with_parent``).
     """
 
-    def __init__(self, model_path: Path | str | None, niceness: int = 0) -> None:
+    def __init__(self, model_path: Path | str | None, niceness: int = 0, realtime_priority: int = 0) -> None:
         self.model_path = None if model_path is None else str(model_path)
         self.niceness = niceness
+        self.realtime_priority = realtime_priority
         self._pool = self._new_pool()
 
     def _new_pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker,
-                                   initargs=(self.model_path, self.niceness, os.getpid()))
+                                   initargs=(self.model_path, self.niceness, os.getpid(), self.realtime_priority))
 
     async def start(self) -> float:
         """Start the process and wait until it is warm; the seconds that took."""
         t0 = time.perf_counter()
         await asyncio.get_running_loop().run_in_executor(self._pool, os.getpid)
         return time.perf_counter() - t0
+
+    async def scheduling_policy(self) -> scheduling.Policy:
+        """The planner process's scheduling, as in effect."""
+        return await asyncio.get_running_loop().run_in_executor(self._pool, scheduling.describe)
 
     async def run(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
         """``job``'s result, the seconds it took in the planner process and the CPU seconds of them."""

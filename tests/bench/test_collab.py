@@ -27,3 +27,13 @@ def test_the_idle_replay_is_reported_only_for_runs_that_measured_it():
     assert "SPADER: p50 3.0 ms, p90 4.7 ms, p99 11.3 ms, max 12.5 ms (128 plans, 1.19 s apart in the cell)" in line
     assert "operator absent" not in line
     assert _idle_replay({"operator absent": summ["operator absent"]}) == []
+
+
+def test_the_scheduling_in_effect_is_said_once_per_kind_with_any_refusal():
+    from bench.collab import _scheduling
+
+    fifo = {"control_loop": "SCHED_FIFO 20", "planner": "SCHED_FIFO 19"}
+    refused = {"control_loop": "SCHED_OTHER", "planner": "SCHED_OTHER", "refused": "SCHED_FIFO 20 refused (x)"}
+    assert _scheduling([{"scheduling": fifo}, {"scheduling": fifo}]) == "loop SCHED_FIFO 20, planner SCHED_FIFO 19"
+    assert _scheduling([{"scheduling": fifo}, {"scheduling": refused}]) == (
+        "loop SCHED_FIFO 20, planner SCHED_FIFO 19 / loop SCHED_OTHER, planner SCHED_OTHER (SCHED_FIFO 20 refused (x))")

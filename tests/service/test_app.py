@@ -3,8 +3,10 @@
 import contextlib
 import json
 import math
+import os
 import signal
 import time
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -171,3 +173,20 @@ def test_a_service_stopped_by_sigterm_leaves_no_planner_process_behind():
         proc.wait(timeout=10)
     assert ended(started), [p for p in started if running(p)]
 
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs CAP_SYS_NICE; the suite runs as root")
+def test_a_service_asked_for_realtime_runs_its_loop_at_it_the_planner_below_and_its_helpers_time_shared():
+    port = free_port()
+    with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), "--no-model", port=port,
+                        env={"SPADER_REALTIME_PRIORITY": "20"}) as proc, _client(f"http://127.0.0.1:{port}") as c:
+        assert c.get("/v1/cell").json()["scheduling"] == {"control_loop": "SCHED_FIFO 20", "planner": "SCHED_FIFO 19"}
+        r = c.post("/v1/plan", json={"start": [0.1, 0.1, 0.5], "goal": [0.5, 0.4, 0.3], "human": HUMAN})
+        assert r.status_code == 200  # planned in a helper thread of the loop's default executor
+        threads = {int(t.name): (os.sched_getscheduler(int(t.name)), os.sched_getparam(int(t.name)).sched_priority)
+                   for t in Path(f"/proc/{proc.pid}/task").iterdir()}
+        assert threads.pop(proc.pid) == (os.SCHED_FIFO, 20)  # the main thread runs the event loop
+        assert len(threads) >= 1 and set(threads.values()) == {(os.SCHED_OTHER, 0)}, threads
+        (planner,) = [p for p in children_of(proc.pid)
+                      if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+        assert (os.sched_getscheduler(planner), os.sched_getparam(planner).sched_priority) == (os.SCHED_FIFO, 19)

@@ -1,0 +1,84 @@
+"""Real-time scheduling of the control loop and the planner (Linux ``SCHED_FIFO``), asked for, never assumed.
+
+With ``Settings.realtime_priority`` N > 0 the thread that runs the control loop takes
+``SCHED_FIFO`` priority N and the planner process N - 1: the tick preempts the planner, and
+the planner preempts every time-shared process (in the simulated cell: the PLC emulator with
+the pybullet arm, the operator's stream, the gateway) instead of waiting for them. Measured
+in the collaborative cell on 2 cores: the planner's wall clock, preempted, was up to 8.6 ms
+more than its CPU time; at ``SCHED_FIFO`` the two are the same (docs/benchmarks.md).
+
+Threads of the service's helper pool (``asyncio.to_thread``: ``POST /v1/plan``, file I/O)
+are set back to time sharing (``time_shared``): only the loop is real time. Keep N under
+50, where a PREEMPT_RT kernel runs its interrupt threads (the sockets' among them), as
+ros2_control advises. The kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by
+default) leaves every core to the time-shared processes for at least 5 % of each second.
+
+Not a safety function: T_r is measured and S_p takes it, and a late tick is caught by the
+PLC's watchdog. So a refusal (no ``CAP_SYS_NICE`` and no ``RLIMIT_RTPRIO``; in a container,
+``cap_add: [SYS_NICE]``) is logged and the process runs time-shared; ``describe`` says
+what is in effect (``GET /v1/cell`` ``scheduling``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+
+log = logging.getLogger("spader.scheduling")
+
+TIME_SHARED = 0  # ``Settings.realtime_priority``: the operating system's default scheduling [-]
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A thread's scheduling: the policy's name and its real-time priority (0 when time-shared)."""
+
+    name: str
+    priority: int
+
+    def __str__(self) -> str:
+        return f"{self.name} {self.priority}" if self.priority else self.name
+
+
+_NAMES = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR", "SCHED_BATCH", "SCHED_IDLE")
+          if hasattr(os, n)}
+
+
+def describe() -> Policy:
+    """The calling thread's scheduling."""
+    if not hasattr(os, "sched_getscheduler"):
+        return Policy("SCHED_OTHER", 0)
+    policy = os.sched_getscheduler(0)
+    return Policy(_NAMES.get(policy, str(policy)), os.sched_getparam(0).sched_priority)
+
+
+def realtime(priority: int, who: str) -> str | None:
+    """Put the calling thread at ``SCHED_FIFO`` ``priority`` (1 to 99); None, or why it stays as it is.
+
+    ``who`` names the thread in the warning a refusal logs.
+    """
+    if not hasattr(os, "sched_setscheduler"):
+        reason = "this operating system has no SCHED_FIFO"
+    else:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            return None
+        except OSError as exc:  # EPERM: neither CAP_SYS_NICE nor an RLIMIT_RTPRIO of at least ``priority``
+            reason = f"SCHED_FIFO {priority} refused ({exc.strerror})"
+    log.warning("%s runs time-shared: %s; give the service CAP_SYS_NICE (a container: cap_add SYS_NICE) or an "
+                "RLIMIT_RTPRIO of at least %d, or set SPADER_REALTIME_PRIORITY=0", who, reason, priority)
+    return reason
+
+
+def restore(policy: Policy) -> None:
+    """Put the calling thread back at ``policy`` (as ``describe`` gave it)."""
+    number = next((k for k, v in _NAMES.items() if v == policy.name), None)
+    if number is not None and hasattr(os, "sched_setscheduler"):
+        os.sched_setscheduler(0, number, os.sched_param(policy.priority))
+
+
+def time_shared() -> None:
+    """Put the calling thread at ``SCHED_OTHER`` (a thread inherits its creator's real-time priority)."""
+    if hasattr(os, "sched_setscheduler") and describe().name != "SCHED_OTHER":
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
