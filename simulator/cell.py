@@ -61,11 +61,20 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+# Settings of `spader serve` in the cell unless the environment or the run gives its own. On one machine the service
+# shares its cores with the emulated plant (the PLC and the pybullet arm), which a real cell runs on hardware of its
+# own: the control loop at SCHED_FIFO 20 and the planner at 19 (service/control/scheduling.py) stand for that.
+CELL_SERVICE_DEFAULTS = {"SPADER_REALTIME_PRIORITY": "20"}
+
+
 @contextlib.contextmanager
 def processes(
     commands: dict[str, list[str]], logdir: Path, env: dict[str, str] | None = None
 ) -> Iterator[dict[str, subprocess.Popen]]:
-    """Start every command as its own process group; stop them all at the end, whatever happens."""
+    """Start every command as its own process group; stop them all at the end, whatever happens.
+
+    Each gets this process's environment over ``CELL_SERVICE_DEFAULTS``, and ``env`` over both.
+    """
     exe = str(Path(sys.executable).parent / "spader")
     logdir.mkdir(parents=True, exist_ok=True)
     procs: dict[str, subprocess.Popen] = {}
@@ -75,7 +84,8 @@ def processes(
             log_file = (logdir / f"{name}.log").open("w")
             logs.append(log_file)
             procs[name] = subprocess.Popen([exe, *args], stdout=log_file, stderr=subprocess.STDOUT,
-                                           start_new_session=True, env={**os.environ, **(env or {})})
+                                           start_new_session=True,
+                                           env={**CELL_SERVICE_DEFAULTS, **os.environ, **(env or {})})
         yield procs
     finally:
         for p in procs.values():
@@ -104,12 +114,6 @@ def wait_ready(client: httpx.Client, procs: dict[str, subprocess.Popen], timeout
                 return
         time.sleep(0.1)
     raise TimeoutError("the cell did not come up")
-
-
-# Settings of `spader serve` in the cell unless the environment or the run gives its own. On one machine the service
-# shares its cores with the emulated plant (the PLC and the pybullet arm), which a real cell runs on hardware of its
-# own: the control loop at SCHED_FIFO 20 and the planner at 19 (service/control/scheduling.py) stand for that.
-CELL_SERVICE_DEFAULTS = {"SPADER_REALTIME_PRIORITY": "20"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -275,8 +279,7 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
         "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
     token = secrets.token_urlsafe(24)  # a fresh bearer token per run, shared through the environment only
-    defaults = {k: v for k, v in CELL_SERVICE_DEFAULTS.items() if k not in os.environ}
-    with processes(commands, out / "logs", {"SPADER_TOKEN": token, **defaults, **run.service_env}) as procs:
+    with processes(commands, out / "logs", {"SPADER_TOKEN": token, **run.service_env}) as procs:
         moves, cell, t0 = _drive(run, out, url, token, t0_file, say, printer, procs, view=view, modbus_port=gw_port)
     return _report(run, out, record, moves, cell, t0)  # the PLC has closed its record
 

@@ -103,6 +103,8 @@ def test_make_compose_runs_fig17_in_containers_to_its_goal(tmp_path):
     assert report["goal_reached"], report["move"]
     assert report["collisions"] == 0
     assert report["scans"] > 1000  # the PLC in its container scanned all along
+    # time-shared, as docker/compose.yaml says: not asked for SCHED_FIFO, so no refusal either
+    assert report["scheduling"] == {"control_loop": "SCHED_OTHER", "planner": "SCHED_OTHER"}
     image = subprocess.run(["docker", "image", "inspect", "spader-cell:0.1", "--format", "{{.Size}}"],
                            capture_output=True, text=True, check=True)
     assert int(image.stdout) < 1.5e9  # the runtime only

@@ -1,6 +1,7 @@
 """The multi-process cell end to end on ephemeral ports: the paper's Fig. 17 scenario."""
 
 import json
+import os
 import subprocess
 
 import pytest
@@ -22,6 +23,8 @@ def test_fig17_reaches_the_goal_without_collision(tmp_path):
     # under 1 % more (measured: 0.2551 m/s at most)
     assert report["peak_tool_speed_mps"] <= 0.25 * 1.03
     assert json.loads((tmp_path / "report.json").read_text())["scenario"] == "fig17"
+    if os.geteuid() == 0:  # the cell asks for SCHED_FIFO (simulator.cell.CELL_SERVICE_DEFAULTS); root is granted it
+        assert report["scheduling"] == {"control_loop": "SCHED_FIFO 20", "planner": "SCHED_FIFO 19"}
     for png in ("path3d.png", "pva.png", "separation.png"):
         assert (tmp_path / png).stat().st_size > 10_000
 
