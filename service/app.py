@@ -131,9 +131,7 @@ async def _schedule(priority: int, process: PlannerProcess | None) -> dict[str, 
     """
     refused = None
     if priority > 0:
-        # uvloop's libuv thread pool starts all its threads at its first lookup: started now, they stay time-shared
-        await asyncio.get_running_loop().getaddrinfo("127.0.0.1", None)
-        refused = scheduling.realtime(priority, "the control loop")
+        refused = await scheduling.realtime_event_loop(priority, "the control loop")
         asyncio.get_running_loop().set_default_executor(
             ThreadPoolExecutor(thread_name_prefix="spader-helper", initializer=scheduling.time_shared))
     planner = await process.scheduling_policy() if process is not None else None

@@ -21,6 +21,7 @@ what is in effect (``GET /v1/cell`` ``scheduling``).
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import os
 from dataclasses import dataclass
@@ -69,6 +70,16 @@ def realtime(priority: int, who: str) -> str | None:
     log.warning("%s runs time-shared: %s; give the service CAP_SYS_NICE (a container: cap_add SYS_NICE) or an "
                 "RLIMIT_RTPRIO of at least %d, or set SPADER_REALTIME_PRIORITY=0", who, reason, priority)
     return reason
+
+
+async def realtime_event_loop(priority: int, who: str) -> str | None:
+    """``realtime`` for the thread that runs the event loop; its lookup threads are started first.
+
+    uvloop's libuv thread pool starts all its threads at its first lookup (``getaddrinfo``), and a
+    thread inherits its creator's priority: started before, they stay time-shared.
+    """
+    await asyncio.get_running_loop().getaddrinfo("127.0.0.1", None)
+    return realtime(priority, who)
 
 
 def restore(policy: Policy) -> None:
