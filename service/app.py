@@ -16,7 +16,6 @@ import secrets
 import sys
 import time
 from collections.abc import AsyncIterator
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -124,16 +123,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 
 async def _schedule(priority: int, process: PlannerProcess | None) -> dict[str, str]:
-    """The loop's thread at ``SCHED_FIFO`` ``priority`` (0: as it is), its helper threads time-shared; what holds.
+    """The loop's thread at ``SCHED_FIFO`` ``priority`` (0: as it is), and what holds.
 
-    The planner process set its own priority as it started (one below). A thread inherits its creator's: the
-    loop's default executor (``asyncio.to_thread``: ``POST /v1/plan``, the plan record's files) resets its own.
+    The planner process set its own priority as it started (one below). The threads the loop's starts from
+    now on (``asyncio.to_thread``: ``POST /v1/plan``, the plan record's files) start time-shared.
     """
-    refused = None
-    if priority > 0:
-        refused = await scheduling.realtime_event_loop(priority, "the control loop")
-        asyncio.get_running_loop().set_default_executor(
-            ThreadPoolExecutor(thread_name_prefix="spader-helper", initializer=scheduling.time_shared))
+    refused = scheduling.realtime(priority, "the control loop") if priority > 0 else None
     planner = await process.scheduling_policy() if process is not None else None
     out = {"control_loop": str(scheduling.describe()),
            "planner": str(planner) if planner is not None else "a thread of the service's, time-shared"}

@@ -7,8 +7,9 @@ the pybullet arm, the operator's stream, the gateway) instead of waiting for the
 in the collaborative cell on 2 cores: the planner's wall clock, preempted, was up to 8.6 ms
 more than its CPU time; at ``SCHED_FIFO`` the two are the same (docs/benchmarks.md).
 
-Threads of the service's helper pool (``asyncio.to_thread``: ``POST /v1/plan``, file I/O)
-are set back to time sharing (``time_shared``): only the loop is real time. Keep N under
+Only the loop's thread is real time: it is set with ``SCHED_RESET_ON_FORK``, so every thread
+and process it starts afterwards (the helper pool of ``asyncio.to_thread``: ``POST /v1/plan``,
+file I/O; uvloop's lookup threads; a replacement planner process) starts time-shared. Keep N under
 50, where a PREEMPT_RT kernel runs its interrupt threads (the sockets' among them), as
 ros2_control advises. The kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by
 default) leaves every core to the time-shared processes for at least 5 % of each second.
@@ -21,14 +22,11 @@ what is in effect (``GET /v1/cell`` ``scheduling``).
 
 from __future__ import annotations
 
-import asyncio
 import logging
 import os
 from dataclasses import dataclass
 
 log = logging.getLogger("spader.scheduling")
-
-TIME_SHARED = 0  # ``Settings.realtime_priority``: the operating system's default scheduling [-]
 
 
 @dataclass(frozen=True)
@@ -46,24 +44,28 @@ _NAMES = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR", "
           if hasattr(os, n)}
 
 
-def describe() -> Policy:
-    """The calling thread's scheduling."""
+_RESET_ON_FORK = getattr(os, "SCHED_RESET_ON_FORK", 0)
+
+
+def describe(thread: int = 0) -> Policy:
+    """The scheduling of ``thread`` (a Linux thread id; 0: the calling thread)."""
     if not hasattr(os, "sched_getscheduler"):
         return Policy("SCHED_OTHER", 0)
-    policy = os.sched_getscheduler(0)
-    return Policy(_NAMES.get(policy, str(policy)), os.sched_getparam(0).sched_priority)
+    policy = os.sched_getscheduler(thread) & ~_RESET_ON_FORK
+    return Policy(_NAMES.get(policy, str(policy)), os.sched_getparam(thread).sched_priority)
 
 
 def realtime(priority: int, who: str) -> str | None:
     """Put the calling thread at ``SCHED_FIFO`` ``priority`` (1 to 99); None, or why it stays as it is.
 
+    The threads and processes it starts afterwards start time-shared (``SCHED_RESET_ON_FORK``).
     ``who`` names the thread in the warning a refusal logs.
     """
     if not hasattr(os, "sched_setscheduler"):
         reason = "this operating system has no SCHED_FIFO"
     else:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            os.sched_setscheduler(0, os.SCHED_FIFO | _RESET_ON_FORK, os.sched_param(priority))
             return None
         except OSError as exc:  # EPERM: neither CAP_SYS_NICE nor an RLIMIT_RTPRIO of at least ``priority``
             reason = f"SCHED_FIFO {priority} refused ({exc.strerror})"
@@ -72,24 +74,8 @@ def realtime(priority: int, who: str) -> str | None:
     return reason
 
 
-async def realtime_event_loop(priority: int, who: str) -> str | None:
-    """``realtime`` for the thread that runs the event loop; its lookup threads are started first.
-
-    uvloop's libuv thread pool starts all its threads at its first lookup (``getaddrinfo``), and a
-    thread inherits its creator's priority: started before, they stay time-shared.
-    """
-    await asyncio.get_running_loop().getaddrinfo("127.0.0.1", None)
-    return realtime(priority, who)
-
-
 def restore(policy: Policy) -> None:
     """Put the calling thread back at ``policy`` (as ``describe`` gave it)."""
     number = next((k for k, v in _NAMES.items() if v == policy.name), None)
     if number is not None and hasattr(os, "sched_setscheduler"):
         os.sched_setscheduler(0, number, os.sched_param(policy.priority))
-
-
-def time_shared() -> None:
-    """Put the calling thread at ``SCHED_OTHER`` (a thread inherits its creator's real-time priority)."""
-    if hasattr(os, "sched_setscheduler") and describe().name != "SCHED_OTHER":
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

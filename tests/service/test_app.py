@@ -12,6 +12,7 @@ import httpx
 import numpy as np
 import pytest
 
+from service.control import scheduling
 from simulator.human import raw_readings
 from simulator.scenarios import FIG12
 
@@ -183,10 +184,9 @@ def test_a_service_asked_for_realtime_runs_its_loop_at_it_the_planner_below_and_
         assert c.get("/v1/cell").json()["scheduling"] == {"control_loop": "SCHED_FIFO 20", "planner": "SCHED_FIFO 19"}
         r = c.post("/v1/plan", json={"start": [0.1, 0.1, 0.5], "goal": [0.5, 0.4, 0.3], "human": HUMAN})
         assert r.status_code == 200  # planned in a helper thread of the loop's default executor
-        threads = {int(t.name): (os.sched_getscheduler(int(t.name)), os.sched_getparam(int(t.name)).sched_priority)
-                   for t in Path(f"/proc/{proc.pid}/task").iterdir()}
-        assert threads.pop(proc.pid) == (os.SCHED_FIFO, 20)  # the main thread runs the event loop
-        assert len(threads) >= 1 and set(threads.values()) == {(os.SCHED_OTHER, 0)}, threads
+        threads = {int(t.name): str(scheduling.describe(int(t.name))) for t in Path(f"/proc/{proc.pid}/task").iterdir()}
+        assert threads.pop(proc.pid) == "SCHED_FIFO 20"  # the main thread runs the event loop
+        assert len(threads) >= 1 and set(threads.values()) == {"SCHED_OTHER"}, threads
         (planner,) = [p for p in children_of(proc.pid)
                       if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
-        assert (os.sched_getscheduler(planner), os.sched_getparam(planner).sched_priority) == (os.SCHED_FIFO, 19)
+        assert str(scheduling.describe(planner)) == "SCHED_FIFO 19"

@@ -33,18 +33,21 @@ def _in_a_thread(fn):  # noqa: ANN001, ANN202 - a callable and its result
 
 
 @privileged
-def test_a_thread_asks_for_fifo_and_gets_it_and_goes_back_to_time_sharing():
+def test_a_thread_asks_for_fifo_and_gets_it_and_what_it_starts_starts_time_shared():
     def run() -> tuple:
         before = scheduling.describe()
         refused = scheduling.realtime(20, "the test's thread")
-        during = scheduling.describe()
-        scheduling.time_shared()
-        return before, refused, during, scheduling.describe()
+        child = _in_a_thread(scheduling.describe)
+        script = "from service.control import scheduling; print(scheduling.describe())"
+        process = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT,
+                                 timeout=60, check=True).stdout.strip()
+        return before, refused, scheduling.describe(), child, process
 
-    before, refused, during, after = _in_a_thread(run)
+    before, refused, during, child, process = _in_a_thread(run)
     assert refused is None
-    assert before == Policy("SCHED_OTHER", 0) and after == Policy("SCHED_OTHER", 0)
+    assert before == Policy("SCHED_OTHER", 0)
     assert during == Policy("SCHED_FIFO", 20) and str(during) == "SCHED_FIFO 20"
+    assert child == Policy("SCHED_OTHER", 0) and process == "SCHED_OTHER"  # SCHED_RESET_ON_FORK
     assert scheduling.describe() == Policy("SCHED_OTHER", 0)  # the test's own thread was never touched
 
 
