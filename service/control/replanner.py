@@ -28,10 +28,11 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -136,8 +137,8 @@ def _end_with_parent(parent: int) -> None:
 
     Linux's parent-death signal (SIGTERM): a service killed outright (SIGKILL, the OOM killer) or
     one whose pool had no time to stop its worker (uvicorn re-raises SIGTERM once its shutdown is
-    done) leaves no planner behind. Started from the service's main thread (the pool spawns in
-    ``submit``, called on the event loop), which lives as long as the service. Elsewhere, nothing.
+    done) leaves no planner behind. Started from the service's main thread (``PlannerProcess.call``
+    spawns it on the event loop), which lives as long as the service. Elsewhere, nothing.
     """
     if not sys.platform.startswith("linux"):
         return
@@ -178,47 +179,124 @@ def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
     return _timed_plan(_WORKER_PLANNER, job)
 
 
+class PlannerDied(RuntimeError):
+    """The planner process ended (killed, crashed) before it answered; the next call starts a new one."""
+
+
+def _serve(conn: Connection, model_path: str | None, niceness: int, parent: int, realtime_priority: int) -> None:
+    """The planner process: start (``_start_worker``), then answer every call until the service closes its end.
+
+    Each ``(fn, args)`` is answered with ``(True, fn(*args))`` or ``(False, the exception)``.
+    """
+    _start_worker(model_path, niceness, parent, realtime_priority)
+    while True:
+        try:
+            fn, args = conn.recv()
+        except (EOFError, OSError):
+            return  # the service closed the pipe, or ended
+        try:
+            answer: tuple[bool, object] = (True, fn(*args))
+        except Exception as exc:  # the service's Replanner turns it into an error outcome: a protective stop
+            answer = (False, exc)
+        try:
+            conn.send(answer)
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:  # an exception that does not pickle
+            conn.send((False, RuntimeError(f"{answer[1]!r} (not picklable: {exc})")))
+
+
 class PlannerProcess:
     """The planner in a process of its own (spawned, ``niceness`` nicer than this one), with the model ``model_path``.
 
     ``realtime_priority`` > 0: the process runs at ``SCHED_FIFO`` with that priority (``control.scheduling``).
-    A process that dies is replaced for the next job; the job it had fails (a protective stop). It ends with
-    the service, however that ends (``_end_with_parent``).
+    One pipe to it, read by the event loop itself when the answer is there (``add_reader``): no helper
+    thread between the loop and the planner (a process pool's two took a median 2.6 ms, p99 5.7 ms, of a
+    plan's time in the cell, waiting for the interpreter lock beside the loop; docs/benchmarks.md). One call
+    at a time. A process that dies is replaced for the next call; the call it had fails (``PlannerDied``: a
+    protective stop). It ends with the service, however that ends (``_end_with_parent``).
     """
 
     def __init__(self, model_path: Path | str | None, niceness: int = 0, realtime_priority: int = 0) -> None:
         self.model_path = None if model_path is None else str(model_path)
         self.niceness = niceness
         self.realtime_priority = realtime_priority
-        self._pool = self._new_pool()
+        self._process: BaseProcess | None = None
+        self._conn: Connection | None = None
+        self._lock = asyncio.Lock()
 
-    def _new_pool(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker,
-                                   initargs=(self.model_path, self.niceness, os.getpid(), self.realtime_priority))
+    def _spawn(self) -> Connection:
+        ctx = multiprocessing.get_context("spawn")
+        ours, theirs = ctx.Pipe(duplex=True)
+        process = ctx.Process(target=_serve, name="spader-planner", daemon=True,
+                              args=(theirs, self.model_path, self.niceness, os.getpid(), self.realtime_priority))
+        process.start()
+        theirs.close()
+        self._process, self._conn = process, ours
+        return ours
+
+    def _discard(self) -> None:
+        """Stop and forget the process (a call it runs is dropped); the next call starts a new one."""
+        conn, process, self._conn, self._process = self._conn, self._process, None, None
+        if conn is not None:
+            conn.close()
+        if process is not None and process.is_alive():
+            process.kill()
+            process.join(5.0)
+
+    async def call(self, fn: Callable, *args: object) -> Any:  # noqa: ANN401 - whatever ``fn`` returns
+        """``fn(*args)`` in the planner process (started first if there is none); its exception is raised here."""
+        async with self._lock:
+            if self._process is not None and not self._process.is_alive():  # it died between two calls
+                log.error("the planner process died: a new one is started for the next plan")
+                self._discard()
+                self._spawn()  # warming up while the controller handles this call's failure
+                raise PlannerDied("the planner process had ended; a new one is starting")
+            conn = self._conn if self._conn is not None else self._spawn()
+            loop = asyncio.get_running_loop()
+            answer: asyncio.Future[tuple[bool, Any]] = loop.create_future()
+
+            def readable() -> None:
+                loop.remove_reader(conn.fileno())
+                if answer.done():
+                    return
+                try:
+                    answer.set_result(conn.recv())
+                except (EOFError, OSError) as exc:
+                    answer.set_exception(PlannerDied(f"the planner process ended ({exc or 'end of pipe'})"))
+
+            loop.add_reader(conn.fileno(), readable)
+            try:
+                conn.send((fn, args))  # a job is a few kB, well within the pipe's buffer
+                ok, value = await answer
+            except PlannerDied:
+                log.error("the planner process died: a new one is started for the next plan")
+                self._discard()
+                raise
+            except BaseException:  # cancelled (the service stops) or the pipe broke: its answer would be stale
+                with contextlib.suppress(ValueError, OSError):
+                    loop.remove_reader(conn.fileno())
+                self._discard()
+                raise
+        if not ok:
+            raise value
+        return value
 
     async def start(self) -> float:
         """Start the process and wait until it is warm; the seconds that took."""
         t0 = time.perf_counter()
-        await asyncio.get_running_loop().run_in_executor(self._pool, os.getpid)
+        await self.call(os.getpid)
         return time.perf_counter() - t0
 
     async def scheduling_policy(self) -> scheduling.Policy:
         """The planner process's scheduling, as in effect."""
-        return await asyncio.get_running_loop().run_in_executor(self._pool, scheduling.describe)
+        return await self.call(scheduling.describe)
 
     async def run(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
         """``job``'s result, the seconds it took in the planner process and the CPU seconds of them."""
-        try:
-            return await asyncio.get_running_loop().run_in_executor(self._pool, _plan_in_worker, job)
-        except BrokenProcessPool:
-            log.error("the planner process died: a new one is started")
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = self._new_pool()
-            raise
+        return await self.call(_plan_in_worker, job)
 
     def close(self) -> None:
         """Stop the process (a plan it runs is dropped)."""
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._discard()
 
 
 def record_job(directory: Path, outcome: PlanOutcome) -> Path:

@@ -2,11 +2,14 @@
 
 import asyncio
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from bench.replay_plans import replay
 from service.control.replanner import PlanContext, PlanJob, Replanner, auto_planner, recorded_jobs
@@ -61,7 +64,7 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
         process = PlannerProcess(None, niceness=3)
         try:
             await process.start()
-            niceness = await asyncio.get_running_loop().run_in_executor(process._pool, os.nice, 0)
+            niceness = await process.call(os.nice, 0)
             result, seconds, cpu = await process.run(_job(0))
             assert cpu > 0.0 and seconds > 0.0
             return niceness, result
@@ -73,6 +76,49 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
     assert isinstance(result, ArmPlan) and result.ok
 
 
+def test_a_planner_process_that_dies_fails_its_job_and_the_next_job_gets_a_new_one():
+    from service.control.replanner import PlannerDied, PlannerProcess
+
+    async def in_process() -> tuple[int, int, ArmPlan]:
+        process = PlannerProcess(None)
+        try:
+            await process.start()
+            first = await process.call(os.getpid)
+            asyncio.get_running_loop().call_later(0.2, os.kill, first, signal.SIGKILL)
+            with pytest.raises(PlannerDied):
+                await process.call(time.sleep, 30.0)  # the job it has when it dies
+            second = await process.call(os.getpid)
+            os.kill(second, signal.SIGKILL)  # and one that dies between two jobs
+            assert ended([second])
+            with pytest.raises(PlannerDied):
+                await process.call(os.getpid)
+            result, _, _ = await process.run(_job(0))
+            return first, second, result
+        finally:
+            process.close()
+
+    first, second, result = asyncio.run(in_process())
+    assert second != first and ended([first])
+    assert isinstance(result, ArmPlan) and result.ok
+
+
+def test_a_planner_call_that_raises_raises_in_the_service_and_the_process_goes_on():
+    from service.control.replanner import PlannerProcess
+
+    async def in_process() -> tuple[int, int]:
+        process = PlannerProcess(None)
+        try:
+            before = await process.call(os.getpid)
+            with pytest.raises(ZeroDivisionError):
+                await process.call(divmod, 1, 0)
+            return before, await process.call(os.getpid)
+        finally:
+            process.close()
+
+    before, after = asyncio.run(in_process())
+    assert before == after
+
+
 def test_a_planner_process_ends_with_a_service_killed_outright():
     # SIGKILL: no shutdown runs at all; the worker must not outlive the process that started it
     script = ("import asyncio, os, time\n"
@@ -80,7 +126,7 @@ def test_a_planner_process_ends_with_a_service_killed_outright():
               "async def main():\n"
               "    p = PlannerProcess(None)\n"
               "    await p.start()\n"
-              "    print(await asyncio.get_running_loop().run_in_executor(p._pool, os.getpid), flush=True)\n"
+              "    print(await p.call(os.getpid), flush=True)\n"
               "    time.sleep(60)\n"
               "asyncio.run(main())\n")
     proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
