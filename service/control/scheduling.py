@@ -16,8 +16,9 @@ default) leaves every core to the time-shared processes for at least 5 % of each
 
 Not a safety function: T_r is measured and S_p takes it, and a late tick is caught by the
 PLC's watchdog. So a refusal (no ``CAP_SYS_NICE`` and no ``RLIMIT_RTPRIO``; in a container,
-``cap_add: [SYS_NICE]``) is logged and the process runs time-shared; ``describe`` says
-what is in effect (``GET /v1/cell`` ``scheduling``).
+``cap_add: [SYS_NICE]`` and, under cgroup v1, a real-time runtime for it: dockerd's
+``--cpu-rt-runtime``) is logged and the process runs time-shared; ``describe`` says what is
+in effect (``GET /v1/cell`` ``scheduling``).
 """
 
 from __future__ import annotations
@@ -69,8 +70,9 @@ def realtime(priority: int, who: str) -> str | None:
             return None
         except OSError as exc:  # EPERM: neither CAP_SYS_NICE nor an RLIMIT_RTPRIO of at least ``priority``
             reason = f"SCHED_FIFO {priority} refused ({exc.strerror})"
-    log.warning("%s runs time-shared: %s; give the service CAP_SYS_NICE (a container: cap_add SYS_NICE) or an "
-                "RLIMIT_RTPRIO of at least %d, or set SPADER_REALTIME_PRIORITY=0", who, reason, priority)
+    log.warning("%s runs time-shared: %s; give the service CAP_SYS_NICE or an RLIMIT_RTPRIO of at least %d (a "
+                "container: cap_add SYS_NICE and, under cgroup v1, a real-time runtime: dockerd --cpu-rt-runtime), or "
+                "set SPADER_REALTIME_PRIORITY=0", who, reason, priority)
     return reason
 
 
