@@ -210,8 +210,7 @@ class PlannerProcess:
     ``realtime_priority`` > 0: the process runs at ``SCHED_FIFO`` with that priority (``control.scheduling``).
     One pipe to it, read by the event loop itself when the answer is there (``add_reader``): no helper
     thread between the loop and the planner (a process pool's two took a median 2.6 ms, p99 5.7 ms, of a
-    plan's time in the cell, waiting for the interpreter lock beside the loop: the jobs a ``make bench``
-    recorded, their time to the result less their time in the planner; 1.2 ms, p99 3 to 3.6 ms, since). One call
+    plan's time in the cell, waiting for the interpreter lock beside the loop; docs/benchmarks.md). One call
     at a time. A process that dies is replaced for the next call; the call it had fails (``PlannerDied``: a
     protective stop). It ends with the service, however that ends (``_end_with_parent``).
     """
@@ -243,17 +242,13 @@ class PlannerProcess:
             process.kill()
             process.join(5.0)
 
-    def _replace(self) -> None:
-        """After a death: a new process, warming up while the controller handles the failed call."""
-        log.error("the planner process died: a new one is started for the next plan")
-        self._discard()
-        self._spawn()
-
     async def call(self, fn: Callable, *args: object) -> Any:  # noqa: ANN401 - whatever ``fn`` returns
         """``fn(*args)`` in the planner process (started first if there is none); its exception is raised here."""
         async with self._lock:
             if self._process is not None and not self._process.is_alive():  # it died between two calls
-                self._replace()
+                log.error("the planner process died: a new one is started for the next plan")
+                self._discard()
+                self._spawn()  # warming up while the controller handles this call's failure
                 raise PlannerDied("the planner process had ended; a new one is starting")
             conn = self._conn if self._conn is not None else self._spawn()
             loop = asyncio.get_running_loop()
@@ -267,15 +262,14 @@ class PlannerProcess:
                     answer.set_result(conn.recv())
                 except (EOFError, OSError) as exc:
                     answer.set_exception(PlannerDied(f"the planner process ended ({exc or 'end of pipe'})"))
-                except Exception as exc:  # an answer that does not unpickle: fail the call, never leave it waiting
-                    answer.set_exception(exc)
 
             loop.add_reader(conn.fileno(), readable)
             try:
                 conn.send((fn, args))  # a job is a few kB, well within the pipe's buffer
                 ok, value = await answer
             except PlannerDied:
-                self._replace()
+                log.error("the planner process died: a new one is started for the next plan")
+                self._discard()
                 raise
             except BaseException:  # cancelled (the service stops) or the pipe broke: its answer would be stale
                 with contextlib.suppress(ValueError, OSError):

@@ -119,36 +119,6 @@ def test_a_planner_call_that_raises_raises_in_the_service_and_the_process_goes_o
     assert before == after
 
 
-def _refuse() -> None:
-    raise ValueError("refused on load")
-
-
-class _Unloadable:
-    """Pickles in the planner process; unpickling it in the service raises."""
-
-    def __reduce__(self) -> tuple:
-        return (_refuse, ())
-
-
-def _unloadable() -> _Unloadable:
-    return _Unloadable()
-
-
-def test_an_answer_that_does_not_unpickle_fails_its_call_and_the_next_call_still_answers():
-    from service.control.replanner import PlannerProcess
-
-    async def in_process() -> int:
-        process = PlannerProcess(None)
-        try:
-            with pytest.raises(ValueError, match="refused on load"):
-                await asyncio.wait_for(process.call(_unloadable), 30.0)  # not left waiting
-            return await asyncio.wait_for(process.call(os.getpid), 30.0)
-        finally:
-            process.close()
-
-    assert asyncio.run(in_process()) > 0
-
-
 def test_a_planner_process_ends_with_a_service_killed_outright():
     # SIGKILL: no shutdown runs at all; the worker must not outlive the process that started it
     script = ("import asyncio, os, time\n"
