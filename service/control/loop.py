@@ -28,6 +28,19 @@ log = logging.getLogger("spader.loop")
 HEALTH_STALE_TICKS = 25  # /healthz fails when the last tick is older than this many periods [-]
 
 
+def _raise_if_cancelled() -> None:
+    """Raise ``CancelledError`` if this task was cancelled, even when what it awaited swallowed the cancellation.
+
+    With the link down, pymodbus's ``connect`` is an ``asyncio.wait_for`` whose refused connection and a
+    cancellation can land together; Python 3.11's ``wait_for`` then raises the refusal, which the library
+    turns into ``False``, and the cancellation is lost (121 of 300 cancels of a task reading a dead link, by
+    hand). The control task would then tick on, and the service's shutdown wait for it forever.
+    """
+    task = asyncio.current_task()
+    if task is not None and task.cancelling():
+        raise asyncio.CancelledError
+
+
 class ControlLoop:
     """The controller driven in real time over the PLC link, with its replanner."""
 
@@ -109,6 +122,7 @@ class ControlLoop:
                 METRICS.tick_lateness.observe(late)
                 METRICS.ticks.inc()
                 self._feedback = await self.link.read()
+                _raise_if_cancelled()
                 self._tick(late, missed)
                 next_t += self.period
                 now = self.clock.now().mono
