@@ -210,9 +210,11 @@ class PlannerProcess:
     ``realtime_priority`` > 0: the process runs at ``SCHED_FIFO`` with that priority (``control.scheduling``).
     One pipe to it, read by the event loop itself when the answer is there (``add_reader``): no helper
     thread between the loop and the planner (a process pool's two took a median 2.6 ms, p99 5.7 ms, of a
-    plan's time in the cell, waiting for the interpreter lock beside the loop; docs/benchmarks.md). One call
-    at a time. A process that dies is replaced for the next call; the call it had fails (``PlannerDied``: a
-    protective stop). It ends with the service, however that ends (``_end_with_parent``).
+    plan's time in the cell, waiting for the interpreter lock beside the loop: the jobs a ``make bench``
+    recorded, their time to the result less their time in the planner; 1.2 ms, p99 3 to 3.6 ms, since). One
+    call at a time. A process that dies is replaced at once, warm for the next call; the call it had fails
+    (``PlannerDied``: a protective stop). Once closed, nothing is started again. It ends with the service,
+    however that ends (``_end_with_parent``).
     """
 
     def __init__(self, model_path: Path | str | None, niceness: int = 0, realtime_priority: int = 0) -> None:
@@ -222,6 +224,8 @@ class PlannerProcess:
         self._process: BaseProcess | None = None
         self._conn: Connection | None = None
         self._lock = asyncio.Lock()
+        self._closed = False
+        self._fail_waiting: Callable[[BaseException], None] | None = None  # fails the call waiting for an answer
 
     def _spawn(self) -> Connection:
         ctx = multiprocessing.get_context("spawn")
@@ -236,19 +240,29 @@ class PlannerProcess:
     def _discard(self) -> None:
         """Stop and forget the process (a call it runs is dropped); the next call starts a new one."""
         conn, process, self._conn, self._process = self._conn, self._process, None, None
+        if self._fail_waiting is not None:  # a closed pipe is never readable: fail the call rather than leave it
+            self._fail_waiting(PlannerDied("the planner process was stopped under its call"))
         if conn is not None:
             conn.close()
         if process is not None and process.is_alive():
             process.kill()
             process.join(5.0)
 
+    def _replace(self) -> None:
+        """After a death: a new process, warming up while the controller handles the failed call; none once closed."""
+        self._discard()
+        if self._closed:
+            return  # the service is stopping (``close`` ended the process under a call): nothing to start
+        log.error("the planner process died: a new one is started for the next plan")
+        self._spawn()
+
     async def call(self, fn: Callable, *args: object) -> Any:  # noqa: ANN401 - whatever ``fn`` returns
         """``fn(*args)`` in the planner process (started first if there is none); its exception is raised here."""
         async with self._lock:
+            if self._closed:
+                raise PlannerDied("the planner process was closed: the service is stopping")
             if self._process is not None and not self._process.is_alive():  # it died between two calls
-                log.error("the planner process died: a new one is started for the next plan")
-                self._discard()
-                self._spawn()  # warming up while the controller handles this call's failure
+                self._replace()
                 raise PlannerDied("the planner process had ended; a new one is starting")
             conn = self._conn if self._conn is not None else self._spawn()
             loop = asyncio.get_running_loop()
@@ -262,20 +276,30 @@ class PlannerProcess:
                     answer.set_result(conn.recv())
                 except (EOFError, OSError) as exc:
                     answer.set_exception(PlannerDied(f"the planner process ended ({exc or 'end of pipe'})"))
+                except Exception as exc:  # an answer that does not unpickle: fail the call, never leave it waiting
+                    answer.set_exception(exc)
+
+            def fail(exc: BaseException) -> None:
+                with contextlib.suppress(ValueError, OSError):
+                    loop.remove_reader(conn.fileno())
+                if not answer.done():
+                    answer.set_exception(exc)
 
             loop.add_reader(conn.fileno(), readable)
+            self._fail_waiting = fail
             try:
                 conn.send((fn, args))  # a job is a few kB, well within the pipe's buffer
                 ok, value = await answer
             except PlannerDied:
-                log.error("the planner process died: a new one is started for the next plan")
-                self._discard()
+                self._replace()
                 raise
             except BaseException:  # cancelled (the service stops) or the pipe broke: its answer would be stale
                 with contextlib.suppress(ValueError, OSError):
                     loop.remove_reader(conn.fileno())
                 self._discard()
                 raise
+            finally:
+                self._fail_waiting = None
         if not ok:
             raise value
         return value
@@ -295,7 +319,8 @@ class PlannerProcess:
         return await self.call(_plan_in_worker, job)
 
     def close(self) -> None:
-        """Stop the process (a plan it runs is dropped)."""
+        """Stop the process (a plan it runs is dropped) for good: a later call fails with ``PlannerDied``."""
+        self._closed = True
         self._discard()
 
 

@@ -1,6 +1,7 @@
 """The replanner's record of plan jobs (SPADER_PLAN_RECORD): what the cell planned, replayed offline."""
 
 import asyncio
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -87,6 +88,9 @@ def test_a_planner_process_that_dies_fails_its_job_and_the_next_job_gets_a_new_o
             asyncio.get_running_loop().call_later(0.2, os.kill, first, signal.SIGKILL)
             with pytest.raises(PlannerDied):
                 await process.call(time.sleep, 30.0)  # the job it has when it dies
+            # its replacement is started at once, to be warm for the next plan
+            assert [p.pid for p in multiprocessing.active_children() if p.name == "spader-planner"] != [first]
+            assert any(p.name == "spader-planner" for p in multiprocessing.active_children())
             second = await process.call(os.getpid)
             os.kill(second, signal.SIGKILL)  # and one that dies between two jobs
             assert ended([second])
@@ -117,6 +121,55 @@ def test_a_planner_call_that_raises_raises_in_the_service_and_the_process_goes_o
 
     before, after = asyncio.run(in_process())
     assert before == after
+
+
+def _refuse() -> None:
+    raise ValueError("refused on load")
+
+
+class _Unloadable:
+    """Pickles in the planner process; unpickling it in the service raises."""
+
+    def __reduce__(self) -> tuple:
+        return (_refuse, ())
+
+
+def _unloadable() -> _Unloadable:
+    return _Unloadable()
+
+
+def test_an_answer_that_does_not_unpickle_fails_its_call_and_the_next_call_still_answers():
+    from service.control.replanner import PlannerProcess
+
+    async def in_process() -> int:
+        process = PlannerProcess(None)
+        try:
+            with pytest.raises(ValueError, match="refused on load"):
+                await asyncio.wait_for(process.call(_unloadable), 30.0)  # not left waiting
+            return await asyncio.wait_for(process.call(os.getpid), 30.0)
+        finally:
+            process.close()
+
+    assert asyncio.run(in_process()) > 0
+
+
+def test_a_closed_planner_process_fails_every_call_and_starts_nothing_again():
+    from service.control.replanner import PlannerDied, PlannerProcess
+
+    async def in_process() -> None:
+        process = PlannerProcess(None)
+        pid = await process.call(os.getpid)
+        running = asyncio.ensure_future(process.call(time.sleep, 30.0))
+        await asyncio.sleep(0.2)
+        process.close()  # the service stops with a plan in the process
+        with pytest.raises(PlannerDied):
+            await asyncio.wait_for(running, 10.0)
+        with pytest.raises(PlannerDied, match="closed"):
+            await process.call(os.getpid)
+        assert ended([pid])
+        assert not [p for p in multiprocessing.active_children() if p.name == "spader-planner"]
+
+    asyncio.run(in_process())
 
 
 def test_a_planner_process_ends_with_a_service_killed_outright():
