@@ -4,8 +4,8 @@ With ``Settings.realtime_priority`` N > 0 the thread that runs the control loop 
 ``SCHED_FIFO`` priority N and the planner process N - 1: the tick preempts the planner, and
 the planner preempts every time-shared process (in the simulated cell: the PLC emulator with
 the pybullet arm, the operator's stream, the gateway) instead of waiting for them. Measured
-in the collaborative cell on 2 cores: the planner's wall clock, preempted, was up to 8.6 ms
-more than its CPU time; at ``SCHED_FIFO`` the two are the same (docs/benchmarks.md).
+in the collaborative cell on 2 cores (docs/benchmarks.md): time-shared, the planner's p99
+wall clock was 13.0 ms against 10.1 ms of CPU time; at ``SCHED_FIFO`` the two are the same.
 
 Only the loop's thread is real time: it is set with ``SCHED_RESET_ON_FORK``, so every thread
 and process it starts afterwards (the helper pool of ``asyncio.to_thread``: ``POST /v1/plan``,
