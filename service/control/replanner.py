@@ -294,9 +294,7 @@ class PlannerProcess:
                 self._replace()
                 raise
             except BaseException:  # cancelled (the service stops) or the pipe broke: its answer would be stale
-                with contextlib.suppress(ValueError, OSError):
-                    loop.remove_reader(conn.fileno())
-                self._discard()
+                self._discard()  # its reader goes with it (``fail``)
                 raise
             finally:
                 self._fail_waiting = None

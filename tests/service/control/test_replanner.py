@@ -89,8 +89,8 @@ def test_a_planner_process_that_dies_fails_its_job_and_the_next_job_gets_a_new_o
             with pytest.raises(PlannerDied):
                 await process.call(time.sleep, 30.0)  # the job it has when it dies
             # its replacement is started at once, to be warm for the next plan
-            assert [p.pid for p in multiprocessing.active_children() if p.name == "spader-planner"] != [first]
-            assert any(p.name == "spader-planner" for p in multiprocessing.active_children())
+            live = [p.pid for p in multiprocessing.active_children() if p.name == "spader-planner"]
+            assert live and first not in live
             second = await process.call(os.getpid)
             os.kill(second, signal.SIGKILL)  # and one that dies between two jobs
             assert ended([second])
