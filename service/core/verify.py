@@ -10,6 +10,10 @@ bound is not yet decisive (``bernstein``). So:
   bound, not a sampled minimum, is what must reach ``clearance``;
 * the tool is inside the box when every control point is (which lets a move start or
   end on a face of the box);
+* before any bound, the curve is measured at a few times inside every piece
+  (``SCREEN_SHARES``): a point under the clearance is a true violation, which every bound
+  would confirm, so the trajectory is refused at once. Most candidates a replan in motion
+  refuses fail so; the screen only ever refuses, it never lets a trajectory through;
 * the peak speed and acceleration are upper bounds, refined only until they decide the
   limit: a figure under the limit is a bound, not the peak itself (``Trajectory.peaks``
   measures that).
@@ -30,6 +34,8 @@ LIMIT_TOLERANCE = 1e-3  # relative slack on the speed and acceleration limits [-
 BOX_TOLERANCE = 1e-6  # numerical slack at the faces of the workspace box [m] (the controller allows 5 mm)
 END_TOLERANCE = 1e-6  # allowed error of the end positions [m] and end velocities [m/s]
 CLEARANCE_REPORT_TOLERANCE = 1e-3  # the reported min_clearance is within this of the certified bound [m]
+SCREEN_SHARES = np.array([0.25, 0.5, 0.75])  # shares of each piece's duration where the curve is measured first [-]
+_SCREEN_POWERS = np.arange(6.0)
 
 
 @dataclass(frozen=True)
@@ -60,27 +66,44 @@ def verify(
     nan = float("nan")
     if not (np.all(np.isfinite(traj.coeffs)) and np.all(np.isfinite(traj.T)) and np.all(traj.T > 0)):
         return Verification(False, "non-finite trajectory", nan, nan, nan, nan)
+    if not envelope.is_empty:
+        screened = screen(traj, envelope)
+        if screened < clearance:
+            return Verification(False, f"clearance {screened:.4f} m under {clearance:.4f} m (reached)", screened, nan,
+                                nan, nan)
     pos, vel, acc = traj.control_points()
-    v_limit, a_limit = max_speed * (1 + LIMIT_TOLERANCE), max_acceleration * (1 + LIMIT_TOLERANCE)
-    vpk = bernstein.max_norm(vel, PEAK_RTOL, v_limit)[0]
-    apk = bernstein.max_norm(acc, PEAK_RTOL, a_limit)[0]
     p0, p1, v0, v1 = pos[0, 0], pos[-1, -1], vel[0, 0], vel[-1, -1]
-    checks: list[tuple[bool, str]] = [
+    ends: list[tuple[bool, str]] = [
         (start is None or vector_norm(p0 - start) <= END_TOLERANCE, "does not start at the start"),
         (goal is None or vector_norm(p1 - goal) <= END_TOLERANCE, "does not end at the goal"),
         (vector_norm(v0 - (np.zeros(3) if start_velocity is None else np.asarray(start_velocity, float)))
          <= END_TOLERANCE, "does not leave the start with the start velocity"),
         (vector_norm(v1) <= END_TOLERANCE, "not at rest at the goal"),
-        (vpk <= v_limit, f"speed {vpk:.4f} m/s over the limit {max_speed:.4f} m/s"),
-        (apk <= a_limit,
-         f"acceleration {apk:.4f} m/s^2 over the limit {max_acceleration:.4f} m/s^2"),
     ]
-    for ok, reason in checks:
+    for ok, reason in ends:
         if not ok:
-            return Verification(False, reason, nan, nan, vpk, apk)
+            return Verification(False, reason, nan, nan, nan, nan)
+    v_limit, a_limit = max_speed * (1 + LIMIT_TOLERANCE), max_acceleration * (1 + LIMIT_TOLERANCE)
+    vpk = bernstein.max_norm(vel, PEAK_RTOL, v_limit)[0]
+    apk = bernstein.max_norm(acc, PEAK_RTOL, a_limit)[0]
+    if vpk > v_limit:
+        return Verification(False, f"speed {vpk:.4f} m/s over the limit {max_speed:.4f} m/s", nan, nan, vpk, apk)
+    if apk > a_limit:
+        return Verification(False, f"acceleration {apk:.4f} m/s^2 over the limit {max_acceleration:.4f} m/s^2", nan,
+                            nan, vpk, apk)
     if not bernstein.within_box(pos, box_lo, box_hi, BOX_TOLERANCE):
         return Verification(False, "leaves the workspace box", nan, nan, vpk, apk)
     bound, reached = bernstein.clearance(pos, envelope, clearance, CLEARANCE_REPORT_TOLERANCE)
     if bound < clearance:
         return Verification(False, f"clearance {bound:.4f} m under {clearance:.4f} m", reached, bound, vpk, apk)
     return Verification(True, "ok", reached, bound, vpk, apk)
+
+
+def screen(traj: Trajectory, envelope: Envelope) -> float:
+    """The least distance [m] from the envelope's surface the curve reaches at ``SCREEN_SHARES`` of every piece.
+
+    A distance the tool does reach, so an upper bound on the least one, never a guarantee.
+    """
+    local = traj.T[:, None] * SCREEN_SHARES[None, :]  # (m, k) local times [s]
+    points = np.einsum("mkj,mjd->mkd", np.power(local[..., None], _SCREEN_POWERS), traj.coeffs)
+    return float(envelope.distance(points.reshape(-1, 3)).min())

@@ -1,11 +1,13 @@
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from service.core import bernstein
 from service.core.envelope import Envelope, build_envelope
 from service.core.grid import DEFAULT_GRID
 from service.core.trajectory import via_points
-from service.core.verify import verify
+from service.core.verify import SCREEN_SHARES, screen, verify
 
 BOX = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
 
@@ -73,3 +75,32 @@ def test_verify_agrees_with_a_dense_oracle(seed, corner):
         assert dense >= 0.05 and v.clearance_bound <= dense + 1e-9
     else:
         assert dense < 0.05 + 1e-3, v.reason
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.6]))
+def test_the_screen_measures_points_the_tool_reaches_and_never_lets_a_trajectory_through(seed, corner):
+    """The screen's figure is the distance at its times in each piece; with it, verify refuses what the bound does."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0.05, 0.55, (rng.integers(2, 5), 3))
+    traj = via_points(pts, corner_speed=corner)
+    env = build_envelope({k: rng.uniform(0.0, 0.6, 3).tolist() for k in ("head", "left_wrist", "right_wrist")})
+    times = (traj.t0[:, None] + traj.T[:, None] * SCREEN_SHARES[None, :]).ravel()
+    p, _, _ = traj.at_time(times)
+    assert screen(traj, env) == pytest.approx(float(env.distance(p).min()), abs=1e-9)
+    v = verify(traj, env, 0.05, *BOX, 0.25, 0.5, pts[0], pts[-1])
+    bound, _ = bernstein.clearance(traj.control_points()[0], env, 0.05)
+    if bound < 0.05:  # the certified bound alone refuses it, and so does verify, by the screen or the bound
+        assert not v.ok
+    if screen(traj, env) < 0.05:
+        assert not v.ok and v.reason.endswith("(reached)") and v.min_clearance < 0.05
+
+
+def test_a_replan_in_motion_into_the_arm_is_refused_at_the_screen():
+    # Leaving the start at speed toward a wrist: the first piece itself comes too close.
+    start, goal = np.array([0.1, 0.3, 0.3]), np.array([0.1, 0.1, 0.3])
+    traj = via_points([start, goal], start_velocity=[0.2, 0.0, 0.0], start_acceleration=[0.0, 0.0, 0.0])
+    centre = np.array([[0.2, 0.3, 0.3]])
+    env = Envelope(centre, centre, np.array([0.03]), ("wrist",))
+    v = verify(traj, env, 0.05, *BOX, 0.25, 0.5, start, goal, np.array([0.2, 0.0, 0.0]))
+    assert not v.ok and "(reached)" in v.reason and np.isnan(v.clearance_bound)
