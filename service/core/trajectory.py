@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 from . import bernstein
 from .bernstein import quintic_peaks_kernel
 from .geometry import FloatArray, kernel_array, vector_norm
-from .quintic import coefficients_into, quintic_coefficients
+from .quintic import coefficients_into
 
 MAX_SPEED_CAP = 0.25  # ISO 10218-1 reduced speed, hard cap of the tool speed [m/s]
 DEFAULT_MAX_ACCELERATION = 0.5  # default bound of the acceleration norm [m/s^2]
@@ -167,59 +167,89 @@ class Trajectory:
         ]
 
 
-@dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
-class _Knot:
-    p: FloatArray
-    v: FloatArray
-
-
 def _ramp_time(dv: float, max_acceleration: float) -> float:
     return RAMP_PEAK_FACTOR * dv / max_acceleration
 
 
-def _edge_knots(p0, v0, p1, v1, s0, s1, e, length, vmax, amax) -> list[tuple[_Knot, float]]:
-    """Knots after p0 along one edge and the duration of the piece that reaches each."""
-    # Cruise speed: as fast as the cap allows while both ramps fit in the edge.
-    k = RAMP_PEAK_FACTOR / (2 * amax)  # ramp distance = k * |w^2 - u^2|
-    vc = min(vmax, math.sqrt(max((length / k + s0**2 + s1**2) / 2, 0.0)))
-    vc = max(vc, s0, s1)
-    d1 = k * (vc**2 - s0**2)
-    d2 = k * (vc**2 - s1**2)
-    t1 = _ramp_time(max(vc - s0, vector_norm(vc * e - v0)), amax)
-    t2 = _ramp_time(max(vc - s1, vector_norm(vc * e - v1)), amax)
-    cruise = length - d1 - d2
-    out: list[tuple[_Knot, float]] = []
-    if cruise > 1e-9 and vc > 1e-9:
-        out.append((_Knot(p0 + d1 * e, vc * e), t1))
-        out.append((_Knot(p1 - d2 * e, vc * e), cruise / vc))
-        out.append((_Knot(p1, v1), t2))
-    else:
-        # The two ramps meet: one piece from p0 to p1 taking both ramp times.
-        out.append((_Knot(p1, v1), max(t1 + t2, length / max(vc, 1e-9), 1e-6)))
-    return out
+@njit("float64(float64[:])", cache=True)
+def _norm3(x):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
+    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
 
 
-def _corner_speeds(
-    points: FloatArray, vmax: float, amax: float, corner_speed: float, start_speed: float = 0.0
-) -> list[float]:
-    """Speed [m/s] at each point: ``start_speed`` at the start, 0 at the goal, slower at sharper turns.
+@njit("float64[:](float64[:], float64[:], float64, float64, float64, float64)", cache=True)
+def _corner_speeds(lengths, cos_turns, vmax, amax, corner_speed, start_speed):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, PLR0913
+    """Speed [m/s] at each of n points: ``start_speed`` at the start, 0 at the goal, slower at sharper turns.
 
-    Each speed is reachable from both neighbours; the start speed is given and never lowered.
+    ``lengths`` (n - 1,) [m] are the edges'; ``cos_turns`` (n,) the cosine of the turn at each
+    interior point. Each speed is reachable from both neighbours; the start speed is given and
+    never lowered.
     """
-    n = len(points)
-    edges = np.diff(points, axis=0)
-    lengths = np.linalg.norm(edges, axis=1)
-    dirs = edges / lengths[:, None]
-    speeds = [start_speed] + [0.0] * (n - 1)
+    n = lengths.shape[0] + 1
+    speeds = np.zeros(n)
+    speeds[0] = start_speed
     for i in range(1, n - 1):
-        cos_turn = min(max(float(dirs[i - 1] @ dirs[i]), -1.0), 1.0)
+        cos_turn = min(max(cos_turns[i], -1.0), 1.0)
         speeds[i] = corner_speed * vmax * max(0.0, (1.0 + cos_turn) / 2.0)
     k = RAMP_PEAK_FACTOR / (2 * amax)
     for i in range(1, n):  # forward: reachable from the previous point
-        speeds[i] = min(speeds[i], math.sqrt(speeds[i - 1] ** 2 + float(lengths[i - 1]) / k))
+        speeds[i] = min(speeds[i], math.sqrt(speeds[i - 1] ** 2 + lengths[i - 1] / k))
     for i in range(n - 2, 0, -1):  # backward: can still slow down for the next point
-        speeds[i] = min(speeds[i], math.sqrt(speeds[i + 1] ** 2 + float(lengths[i]) / k))
+        speeds[i] = min(speeds[i], math.sqrt(speeds[i + 1] ** 2 + lengths[i] / k))
     return speeds
+
+
+@njit("Tuple((float64[:, :], float64[:, :], float64[:]))(float64[:, :], float64[:], float64, float64, float64)",
+      cache=True)  # one compiled pass over the edges, where the same arithmetic in Python took most of a plan's check
+def _polyline_knots(pts, v0, corner_speed, vmax, amax):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202
+    """Knots (positions, velocities (K, 3)) and the durations of the pieces between them (K - 1,) through ``pts``.
+
+    The first knot is the start with velocity ``v0``; along each edge a ramp, a cruise at
+    the speed cap where the edge is long enough, and a ramp (``via_points``).
+    """
+    n = pts.shape[0]
+    dirs = np.empty((n - 1, 3))
+    lengths = np.empty(n - 1)
+    for i in range(n - 1):
+        e = pts[i + 1] - pts[i]
+        lengths[i] = _norm3(e)
+        dirs[i] = e / lengths[i]
+    cos_turns = np.zeros(n)
+    for i in range(1, n - 1):
+        cos_turns[i] = dirs[i - 1, 0] * dirs[i, 0] + dirs[i - 1, 1] * dirs[i, 1] + dirs[i - 1, 2] * dirs[i, 2]
+    speeds = _corner_speeds(lengths, cos_turns, vmax, amax, corner_speed, _norm3(v0))
+    vel = np.zeros((n, 3))
+    vel[0] = v0
+    for i in range(1, n - 1):  # through a waypoint along the bisector of its edges
+        bis = dirs[i - 1] + dirs[i]
+        nb = _norm3(bis)
+        if nb > 1e-9:
+            vel[i] = speeds[i] * bis / nb
+    kp = np.empty((3 * n - 2, 3))
+    kv = np.empty((3 * n - 2, 3))
+    dur = np.empty(3 * n - 3)
+    kp[0], kv[0] = pts[0], v0
+    j = 1
+    k = RAMP_PEAK_FACTOR / (2 * amax)  # ramp distance = k * |w^2 - u^2|
+    for i in range(n - 1):
+        s0, s1, e, length = speeds[i], speeds[i + 1], dirs[i], lengths[i]
+        # Cruise speed: as fast as the cap allows while both ramps fit in the edge.
+        vc = min(vmax, math.sqrt(max((length / k + s0**2 + s1**2) / 2, 0.0)))
+        vc = max(vc, s0, s1)
+        d1 = k * (vc**2 - s0**2)
+        d2 = k * (vc**2 - s1**2)
+        t1 = RAMP_PEAK_FACTOR * max(vc - s0, _norm3(vc * e - vel[i])) / amax
+        t2 = RAMP_PEAK_FACTOR * max(vc - s1, _norm3(vc * e - vel[i + 1])) / amax
+        cruise = length - d1 - d2
+        if cruise > 1e-9 and vc > 1e-9:
+            kp[j], kv[j], dur[j - 1] = pts[i] + d1 * e, vc * e, t1
+            kp[j + 1], kv[j + 1], dur[j] = pts[i + 1] - d2 * e, vc * e, cruise / vc
+            kp[j + 2], kv[j + 2], dur[j + 1] = pts[i + 1], vel[i + 1], t2
+            j += 3
+        else:
+            # The two ramps meet: one piece from the edge's start to its end taking both ramp times.
+            kp[j], kv[j], dur[j - 1] = pts[i + 1], vel[i + 1], max(t1 + t2, length / max(vc, 1e-9), 1e-6)
+            j += 1
+    return kp[:j].copy(), kv[:j].copy(), dur[: j - 1].copy()
 
 
 def dedupe(points: ArrayLike, tol: float = 1e-9) -> FloatArray:
@@ -242,11 +272,21 @@ def from_knots(knots: Sequence[tuple[FloatArray, FloatArray, FloatArray]], durat
     """Trajectory through knots (p, v, a) [m, m/s, m/s^2] with the given piece durations [s]."""
     if len(durations) != len(knots) - 1:
         raise ValueError("durations: need one duration per piece between consecutive knots")
-    T = np.asarray(durations, dtype=float)
     p, v, a = (np.array([k[i] for k in knots], dtype=float) for i in range(3))
-    coeffs = np.moveaxis(quintic_coefficients(p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:], T[:, None]), 0, 1)
+    return _pieces(p, v, a, np.asarray(durations, dtype=float))
+
+
+def _pieces(p: FloatArray, v: FloatArray, a: FloatArray, T: FloatArray) -> Trajectory:
+    """``from_knots`` with the knots as arrays: positions, velocities, accelerations (K, 3), durations (K - 1,) [s]."""
+    if not (T > 0).all():
+        raise ValueError(f"T: segment duration must be > 0 s, got {T.min()}")
+    p, v, a = kernel_array(p), kernel_array(v), kernel_array(a)
+    m = len(T)
+    out = np.empty((6, 3 * m))  # the kernel's flat form of quintic_coefficients, every axis of every piece at once
+    coefficients_into(p[:-1].reshape(-1), v[:-1].reshape(-1), a[:-1].reshape(-1), p[1:].reshape(-1),
+                      v[1:].reshape(-1), a[1:].reshape(-1), np.repeat(T, 3), out)
     t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
-    return Trajectory(t0, T, coeffs)
+    return Trajectory(t0, T, np.moveaxis(out.reshape(6, m, 3), 0, 1))
 
 
 def via_points(
@@ -278,37 +318,21 @@ def via_points(
     moving = vector_norm(v0) > 1e-12 or vector_norm(a0) > 1e-12
     if not 0.0 <= corner_speed <= 1.0:
         raise ValueError(f"corner_speed: must be within [0, 1], got {corner_speed}")
-    if vector_norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2:
-        # Start equals goal: one segment that comes to rest there.
+    stationary = vector_norm(pts[-1] - pts[0]) < 1e-9 and len(pts) == 2
+    if stationary:  # start equals goal: one segment that comes to rest there
         t = max(STATIONARY_DURATION, _ramp_time(vector_norm(v0), max_acceleration) * 2)
-        ends = [(pts[0], v0, a0), (pts[0], zero, zero)]
-        return fit_from_state(ends, [t], max_speed, max_acceleration) if moving else from_knots(ends, [t])
-    edges = np.diff(pts, axis=0)
-    lengths = np.linalg.norm(edges, axis=1)
-    dirs = edges / lengths[:, None]
-    if not moving:
-        max_speed, max_acceleration = HEADROOM * max_speed, HEADROOM * max_acceleration
-    speeds = _corner_speeds(pts, max_speed, max_acceleration, corner_speed, vector_norm(v0))
-    vel = [v0]
-    for i in range(1, len(pts) - 1):
-        bis = dirs[i - 1] + dirs[i]
-        nb = vector_norm(bis)
-        vel.append(speeds[i] * bis / nb if nb > 1e-9 else zero)
-    vel.append(zero)
-    knots: list[tuple[FloatArray, FloatArray, FloatArray]] = [(pts[0], v0, a0)]
-    durations: list[float] = []
-    for i in range(len(pts) - 1):
-        for knot, t in _edge_knots(
-            pts[i], vel[i], pts[i + 1], vel[i + 1], speeds[i], speeds[i + 1],
-            dirs[i], float(lengths[i]), max_speed, max_acceleration,
-        ):
-            knots.append((knot.p, knot.v, zero))
-            durations.append(t)
-    if not fit:
-        return from_knots(knots, durations)
-    if moving:
-        return fit_from_state(knots, durations, max_speed, max_acceleration)
-    return fit_limits(from_knots(knots, durations), max_speed, max_acceleration)
+        kp, kv, durations = np.array([pts[0], pts[0]]), np.array([v0, zero]), np.array([t])
+    else:
+        if not moving:
+            max_speed, max_acceleration = HEADROOM * max_speed, HEADROOM * max_acceleration
+        kp, kv, durations = _polyline_knots(pts, kernel_array(v0), float(corner_speed), float(max_speed),
+                                            float(max_acceleration))
+    ka = np.zeros_like(kp)
+    ka[0] = a0
+    if moving and (fit or stationary):
+        return fit_from_state(kp, kv, ka, durations, max_speed, max_acceleration)
+    traj = _pieces(kp, kv, ka, durations)
+    return fit_limits(traj, max_speed, max_acceleration) if fit and not stationary else traj
 
 
 def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> Trajectory:
@@ -323,10 +347,11 @@ def fit_limits(traj: Trajectory, max_speed: float, max_acceleration: float) -> T
 
 
 def fit_from_state(
-    knots: list[tuple[FloatArray, FloatArray, FloatArray]], durations: list[float], max_speed: float,
-    max_acceleration: float,
+    p: FloatArray, v: FloatArray, a: FloatArray, durations: FloatArray, max_speed: float, max_acceleration: float,
 ) -> Trajectory:
-    """Like ``fit_limits`` but the first knot's velocity and acceleration stay as given.
+    """Like ``fit_limits`` for the knots ``p``, ``v``, ``a`` (K, 3) and ``durations`` (K - 1,) [s], the first fixed.
+
+    The first knot's velocity and acceleration stay as given.
 
     Time-scaling by k multiplies every duration by k and divides the other knots' velocities
     by k (accelerations by k^2): the pieces after the first are then the k = 1 ones time-scaled
@@ -339,20 +364,20 @@ def fit_from_state(
     ``FIT_STEPS`` (verification, which allows 1e-3, decides).
     """
     T0 = np.asarray(durations, dtype=float)
-    (p0, v0, a0), (p1, v1, a1) = knots[0], knots[1]
-    rest = from_knots(knots[1:], T0[1:]) if len(knots) > 2 else None  # the pieces after the first, at k = 1
+    p, v, a = kernel_array(p), kernel_array(v), kernel_array(a)
+    rest = _pieces(p[1:], v[1:], a[1:], T0[1:]) if len(p) > 2 else None  # the pieces after the first, at k = 1
     r_rest = 0.0
     if rest is not None:
         vpk, apk = rest.peaks()
         r_rest = max(vpk / max_speed, float(np.sqrt(apk / max_acceleration)))  # at k: r_rest / k
 
-    ends = [kernel_array(x) for x in (p0, v0, a0, p1, v1, a1)]
     to_b, l4, r4, l3, r3 = bernstein.bernstein_matrices()
-    lk = _fit_log_scaling(ends[0], ends[1], ends[2], ends[3], ends[4], ends[5], float(T0[0]), r_rest,
+    lk = _fit_log_scaling(p[0], v[0], a[0], p[1], v[1], a[1], float(T0[0]), r_rest,
                           float(max_speed), float(max_acceleration), to_b, l4, r4, l3, r3)
     k = float(np.exp(lk))
-    piece = Trajectory(np.zeros(1), T0[:1] * k,
-                       quintic_coefficients(p0, v0, a0, p1, ends[4] / k, ends[5] / k**2, T0[0] * k)[None])
+    first = np.empty((6, 3))
+    coefficients_into(p[0], v[0], a[0], p[1], v[1] / k, a[1] / k**2, np.full(3, T0[0] * k), first)
+    piece = Trajectory(np.zeros(1), T0[:1] * k, first[None])
     return piece if rest is None else piece.then(rest.scaled(k))
 
 
