@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from service.core import bernstein
 from service.core.envelope import Envelope, build_envelope
 from service.core.grid import DEFAULT_GRID
-from service.core.trajectory import via_points
+from service.core.trajectory import Trajectory, via_points
 from service.core.verify import SCREEN_SHARES, screen, verify
 
 BOX = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
@@ -60,14 +60,20 @@ def test_moves_along_and_between_the_faces_of_the_box_verify():
     assert not _verify(outside, Envelope.empty()).ok
 
 
+def _random_move(seed: int, corner: float) -> tuple[np.ndarray, Trajectory, Envelope]:
+    """Points in the box, the trajectory through them at ``corner`` and an operator somewhere in the cell."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0.05, 0.55, (rng.integers(2, 5), 3))
+    traj = via_points(pts, corner_speed=corner)
+    keypoints = {k: rng.uniform(0.0, 0.6, 3).tolist() for k in ("head", "left_wrist", "right_wrist")}
+    return pts, traj, build_envelope(keypoints)
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.6]))
 def test_verify_agrees_with_a_dense_oracle(seed, corner):
     """Accepted only if dense samples keep the clearance; refused only if they come within 1 mm of it."""
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0.05, 0.55, (rng.integers(2, 5), 3))
-    traj = via_points(pts, corner_speed=corner)
-    env = build_envelope({k: rng.uniform(0.0, 0.6, 3).tolist() for k in ("head", "left_wrist", "right_wrist")})
+    pts, traj, env = _random_move(seed, corner)
     v = verify(traj, env, 0.05, *BOX, 0.25, 0.5, pts[0], pts[-1])
     p, _, _ = traj.at_time(traj.sample_times(0.0005))
     dense = float(env.distance(p).min())
@@ -81,10 +87,7 @@ def test_verify_agrees_with_a_dense_oracle(seed, corner):
 @given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.6]))
 def test_the_screen_measures_points_the_tool_reaches_and_never_lets_a_trajectory_through(seed, corner):
     """The screen's figure is the distance at its times in each piece; with it, verify refuses what the bound does."""
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0.05, 0.55, (rng.integers(2, 5), 3))
-    traj = via_points(pts, corner_speed=corner)
-    env = build_envelope({k: rng.uniform(0.0, 0.6, 3).tolist() for k in ("head", "left_wrist", "right_wrist")})
+    pts, traj, env = _random_move(seed, corner)
     times = (traj.t0[:, None] + traj.T[:, None] * SCREEN_SHARES[None, :]).ravel()
     p, _, _ = traj.at_time(times)
     assert screen(traj, env) == pytest.approx(float(env.distance(p).min()), abs=1e-9)
