@@ -21,7 +21,8 @@ and task are played under each policy:
 
 Counted per run from the task runner and the PLC's flight record: moves done per minute, moves
 failed or timed out and why, standstill (a move pending and no point of the arm moving), contacts
-while moving (pybullet, the operator's body with hands), the least true separation while moving.
+while moving (pybullet, the operator's body with hands), the least true separation while moving,
+and who closed the gap before each protective stop, the operator or the arm (``bench.stop_cause``).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import replay_plans, waiting
+from bench import replay_plans, stop_cause, waiting
 from bench.doc import write_between
 from simulator.cell import CellRun, generic_reason, run_cell
 from simulator.record import in_motion, true_separation
@@ -92,6 +93,8 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
         rows = record_rows(where / "plc.jsonl")  # the PLC's flight record, read once
         report["timeline"] = _timeline(rows, report)
         report["stopped_by_separation_s"] = stopped_by_separation(rows)
+        if pol.operator:
+            report["stop_cause"] = stop_cause.measure_run(where, report["t0"])
         if pol.operator and pol.key != "stop-only":  # stop-only lets nothing move under S_p at full speed
             report["waiting"] = waiting.measure_run(where, report)
         alone = replay_plans.replay([where / "plans"])
@@ -178,6 +181,8 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "plans_idle": _pooled(runs, "plans_idle_cpu_ms"),
             "plans_cell_gap_s": _median_of(runs, "plans_cell_gap_s"),
             "waiting": waiting.summary([r["waiting"] for r in runs if "waiting" in r]),
+            "stop_cause": stop_cause.summary([x for r in runs for x in r.get("stop_cause", [])])
+            if any("stop_cause" in r for r in runs) else None,
             "stopped_by_separation_s": [float(sum(v)) for v in zip(*(r["stopped_by_separation_s"] for r in runs
                                                                     if "stopped_by_separation_s" in r),
                                                                   strict=True)],
@@ -386,8 +391,8 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         why = "; ".join(f"{k} ({v})" for k, v in s["why"].items()) or "-"
         waits = "; ".join(f"{k} ({v:.0f} s)" for k, v in s["waits"].items()) or "-"
         lines.append(f"| {name} | {why} | {waits} |")
-    lines += ["", *_stopped_lines(summ), "", *waiting.lines({n: s.get("waiting") for n, s in summ.items()}), "",
-              END]
+    lines += ["", *_stopped_lines(summ), "", *stop_cause.lines({n: s.get("stop_cause") for n, s in summ.items()}),
+              "", *waiting.lines({n: s.get("waiting") for n, s in summ.items()}), "", END]
     return lines
 
 
@@ -417,7 +422,8 @@ def _metres(d: float | None) -> str:
 
 
 def render(out: Path) -> dict[str, dict[str, dict]]:
-    """The reports ``measure`` wrote to ``out``, the stops by separation filled in from the records where missing."""
+    """The reports ``measure`` wrote to ``out``, the stops by separation and their causes filled in from the records
+    where missing."""
     results = json.loads((out / "collab.json").read_text())
     keys = {p.name: p.key for p in POLICIES}
     for variant, reports in results.items():
@@ -425,6 +431,8 @@ def render(out: Path) -> dict[str, dict[str, dict]]:
             if "stopped_by_separation_s" not in report:
                 report["stopped_by_separation_s"] = stopped_by_separation(
                     record_rows(out / variant / keys[name] / "plc.jsonl"))
+            if "stop_cause" not in report and name != ABSENT:
+                report["stop_cause"] = stop_cause.measure_run(out / variant / keys[name], report["t0"])
     return results
 
 

@@ -68,6 +68,26 @@ def summary(stops: list[dict[str, float]]) -> dict[str, float]:
             "arm_closed": sum(x["arm_m"] < -ARM_SHARE for x in stops)}
 
 
+def lines(by_policy: dict[str, dict[str, float] | None]) -> list[str]:
+    """The collaborative benchmark's table of it, one row per policy that stopped."""
+    out = [
+        f"Who closed the gap before each protective stop (`bench/stop_cause.py`): the separation of the moving links "
+        f"from the operator's envelope (the keypoints played) {LOOKBACK:g} s before each stop and at it, over the "
+        "benches, and what the operator's motion alone (the arm held as it was) and the arm's alone (the operator "
+        "held) did to it. A stop the plan drove the arm into would show its loss in the arm's part.",
+        "",
+        f"| policy | protective stops | separation lost before them [m] | the operator's motion alone [m] | "
+        f"the arm's motion alone [m] | stops the arm closed by over {ARM_SHARE * 100:.0f} cm |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, s in by_policy.items():
+        if s is None or not s["stops"]:
+            continue
+        out.append(f"| {name} | {s['stops']} | {s['lost_m']:.2f} | {s['operator_m']:+.2f} | {s['arm_m']:+.2f} | "
+                   f"{s['arm_closed']} |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", type=Path, nargs="+", help="run directories of bench.collab (each with report.json)")

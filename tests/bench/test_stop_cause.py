@@ -43,6 +43,9 @@ def test_a_hand_that_comes_to_a_standing_arm_is_the_operator_s_part(tmp_path: Pa
     assert abs(x["before_m"] - x["at_m"] + x["operator_m"]) < 1e-9  # the arm stood: the operator's part is all of it
     s = stop_cause.summary(stops)
     assert s["stops"] == 1 and s["arm_closed"] == 0
+    table = stop_cause.lines({"SPADER": s, "operator absent": None, "SSM": stop_cause.summary([])})
+    assert [r for r in table if r.startswith("| SPADER | 1 | ")] and not [r for r in table if "absent" in r or
+                                                                           r.startswith("| SSM")]
 
 
 def test_an_arm_that_drives_to_a_still_hand_is_the_arm_s_part(tmp_path: Path) -> None:
