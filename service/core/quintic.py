@@ -25,12 +25,8 @@ def quintic_coefficients(
     (the matrix form, ``quintic_coefficients_matrix``, is the test oracle).
     """
     ends = [np.asarray(x, dtype=np.float64) for x in (u0, v0, a0, u1, v1, a1, T)]
-    shape = ends[0].shape
-    if any(x.shape != shape for x in ends[1:6]) or ends[6].ndim and ends[6].shape != shape:
-        shape = np.broadcast_shapes(*(x.shape for x in ends))
-    # the kernel takes flat arrays: a view where the layout allows, a scalar duration filled in (the cheap cases)
+    shape = np.broadcast_shapes(*(x.shape for x in ends))
     flat = [x.reshape(-1) if x.shape == shape and x.flags.c_contiguous and x.flags.writeable
-            else np.full(shape, float(x)).reshape(-1) if x.ndim == 0
             else np.broadcast_to(x, shape).flatten() for x in ends]
     if not (flat[6] > 0).all():
         raise ValueError(f"T: segment duration must be > 0 s, got {flat[6].min()}")

@@ -35,7 +35,6 @@ BOX_TOLERANCE = 1e-6  # numerical slack at the faces of the workspace box [m] (t
 END_TOLERANCE = 1e-6  # allowed error of the end positions [m] and end velocities [m/s]
 CLEARANCE_REPORT_TOLERANCE = 1e-3  # the reported min_clearance is within this of the certified bound [m]
 SCREEN_SHARES = np.array([0.25, 0.5, 0.75])  # shares of each piece's duration where the curve is measured first [-]
-_SCREEN_POWERS = np.arange(6.0)
 
 
 @dataclass(frozen=True)
@@ -104,6 +103,5 @@ def screen(traj: Trajectory, envelope: Envelope) -> float:
 
     A distance the tool does reach, so an upper bound on the least one, never a guarantee.
     """
-    local = traj.T[:, None] * SCREEN_SHARES[None, :]  # (m, k) local times [s]
-    points = np.einsum("mkj,mjd->mkd", np.power(local[..., None], _SCREEN_POWERS), traj.coeffs)
-    return float(envelope.distance(points.reshape(-1, 3)).min())
+    times = (traj.t0[:, None] + traj.T[:, None] * SCREEN_SHARES[None, :]).reshape(-1)
+    return float(envelope.distance(traj.at_time(times)[0]).min())

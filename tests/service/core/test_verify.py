@@ -6,6 +6,7 @@ from hypothesis import strategies as st
 from service.core import bernstein
 from service.core.envelope import Envelope, build_envelope
 from service.core.grid import DEFAULT_GRID
+from service.core.quintic import evaluate
 from service.core.trajectory import Trajectory, via_points
 from service.core.verify import SCREEN_SHARES, screen, verify
 
@@ -88,8 +89,8 @@ def test_verify_agrees_with_a_dense_oracle(seed, corner):
 def test_the_screen_measures_points_the_tool_reaches_and_never_lets_a_trajectory_through(seed, corner):
     """The screen's figure is the distance at its times in each piece; with it, verify refuses what the bound does."""
     pts, traj, env = _random_move(seed, corner)
-    times = (traj.t0[:, None] + traj.T[:, None] * SCREEN_SHARES[None, :]).ravel()
-    p, _, _ = traj.at_time(times)
+    # each piece's own polynomial at its local times, not the trajectory's evaluation the screen uses
+    p = np.concatenate([evaluate(c, T * SCREEN_SHARES)[0] for c, T in zip(traj.coeffs, traj.T, strict=True)])
     assert screen(traj, env) == pytest.approx(float(env.distance(p).min()), abs=1e-9)
     v = verify(traj, env, 0.05, *BOX, 0.25, 0.5, pts[0], pts[-1])
     bound, _ = bernstein.clearance(traj.control_points()[0], env, 0.05)
