@@ -67,8 +67,9 @@ class Settings(BaseSettings):
     # default. The simulated cell, which shares its cores with the emulated plant, asks for 20 (simulator/cell.py).
     realtime_priority: int = Field(default=0, ge=0, le=98)
     # the whole-arm plan's time budget: a detour is planned only while the time spent and the longest candidate so far
-    # fit in it (the first candidate always is; service/core/arm_plan.py). 8 ms: issue 9's 10 ms at the p99, less
-    # room for the winner's certification after the candidates [s]
+    # fit in it (the first candidate always is; service/core/arm_plan.py), counted from when the control task sent the
+    # job, the way to the planner process included. 8 ms: issue 9's 10 ms at the p99, less room for the winner's
+    # certification after the candidates and the way back [s]
     plan_budget: float = Field(default=0.008, gt=0.0, le=1.0)
     # a directory: every plan job is written there as it finishes, with its times, for replay offline
     # (`python -m bench.replay_plans DIR`); pickles of this version's classes, read only by this code

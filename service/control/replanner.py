@@ -28,7 +28,7 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from pathlib import Path
@@ -340,6 +340,14 @@ def recorded_jobs(directory: Path) -> list[dict]:
     return out
 
 
+def _stamped(job: PlanJob) -> PlanJob:
+    """``job`` as sent now: a whole-arm job's budget counts from this moment (``ArmProblem.sent``).
+
+    The outcome keeps the job unstamped, so a recorded job replays with its budget from the replay's start.
+    """
+    return job if job.arm is None else replace(job, arm=replace(job.arm, sent=job.arm.clock()))
+
+
 class Replanner:
     """Runs jobs one after the other in a worker thread (or ``process``); finished outcomes wait in ``take``."""
 
@@ -379,11 +387,12 @@ class Replanner:
         while self._queue:
             job = self._queue.popleft()
             t0 = time.perf_counter()
+            sent = _stamped(job)
             try:
                 if self.process is not None:
-                    result, compute, cpu = await self.process.run(job)
+                    result, compute, cpu = await self.process.run(sent)
                 else:
-                    result, compute, cpu = await asyncio.to_thread(self._timed, job)
+                    result, compute, cpu = await asyncio.to_thread(self._timed, sent)
                 outcome = PlanOutcome(job, result, None, time.perf_counter() - t0, compute, cpu)
                 if outcome.seconds > SLOW_PLAN:
                     log.info("slow plan (%s): %.0f ms, %.0f ms of it in the planner, %.0f ms on a CPU",

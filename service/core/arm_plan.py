@@ -10,9 +10,10 @@ candidate keeps itself is not asked for (the proposals would give that path back
 (by the ends' own distance from the person) to a clearance already planned for, and a
 candidate whose trajectory was judged before is not judged again, and none is asked for once the time
 spent and the longest candidate so far would not fit in ``ArmProblem.budget`` (an anytime rule: the
-first candidate is always planned; the clock is ``ArmProblem.clock``). Each gets the posture that
-keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is predicted at
-samples (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
+first candidate is always planned; the clock is ``ArmProblem.clock``, and the time spent counts from
+``ArmProblem.sent``, when the caller sent the job, so the way to a planner process is spent too).
+Each gets the posture that keeps the arm farthest from the person (``arm.choose_posture``), its whole arm is
+predicted at samples (``arm.predict``: no link nearer than ``link_clearance``, every sample reachable), and
 the monitor's override along it is predicted (``arm.predict_speed``). The candidate that reaches
 the goal soonest wins: a detour that keeps moving beats a short path that stops. If every
 candidate stops somewhere, the one that gets farthest before it does. A detour that could not
@@ -71,6 +72,10 @@ class ArmProblem:
     detours: tuple[float, ...] = DETOURS  # [m]
     budget: float = math.inf  # the planning time a detour must fit in, with the time spent [s]
     clock: Callable[[], float] = time.perf_counter  # [s]
+    # When the job left the caller, on ``clock`` [s]: the budget counts from then, the way to the planner
+    # included (None: from the planner's start). ``time.perf_counter`` is CLOCK_MONOTONIC on Linux, one
+    # clock for the service and its planner process.
+    sent: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,6 +165,7 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
     ends = min(float(problem.envelope.distance(problem.start)), float(problem.envelope.distance(problem.goal)))
     began = arm.clock()
     longest, last = 0.0, began  # the longest candidate so far, and when the last one began [s]
+    since = began if arm.sent is None else min(arm.sent, began)  # the budget's start [s]
     for detour in arm.detours:
         clearance = problem.clearance + detour
         now = arm.clock()
@@ -175,7 +181,7 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
         if detour > 0.0 and first is not None and first.verification is not None and \
                 first.verification.clearance_bound >= clearance:
             continue  # the first candidate keeps this clearance itself: no path farther from the person to ask for
-        if detour > 0.0 and (now - began) + longest > arm.budget:
+        if detour > 0.0 and (now - since) + longest > arm.budget:
             rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),
                                       f"{OVER_BUDGET} {arm.budget * 1e3:.0f} ms budget"))
             break  # another candidate would take the plan past its budget: the ones judged are ranked

@@ -77,6 +77,50 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
     assert isinstance(result, ArmPlan) and result.ok
 
 
+def test_a_whole_arm_job_is_stamped_when_sent_and_its_outcome_and_record_keep_it_unstamped(tmp_path):
+    """The budget counts from the send (``ArmProblem.sent``); a replay offline counts from its own start."""
+    seen: list[tuple[float | None, float]] = []
+    planner = auto_planner(None)
+
+    def stamping(job: PlanJob):
+        seen.append((job.arm.sent, time.perf_counter()))
+        return planner(job)
+
+    replanner = Replanner(stamping, record=tmp_path / "plans")
+
+    async def run_jobs() -> float:
+        submitted = time.perf_counter()
+        replanner.submit(_job(0))
+        replanner.submit(_job(1))  # waits behind the first: stamped when it is sent, not when submitted
+        while replanner.busy:
+            await asyncio.sleep(0.01)
+        return submitted
+
+    submitted = asyncio.run(run_jobs())
+    (sent0, began0), (sent1, began1) = seen
+    assert submitted <= sent0 <= began0 < sent1 <= began1
+    assert all(o.job.arm.sent is None for o in replanner.take())
+    assert all(r["job"].arm.sent is None for r in recorded_jobs(tmp_path / "plans"))
+
+
+def test_the_planner_process_reads_the_clock_the_service_stamps_its_jobs_with():
+    """``time.perf_counter`` is one clock (CLOCK_MONOTONIC) for the service and its planner process."""
+    from service.control.replanner import PlannerProcess
+
+    async def in_process() -> tuple[float, float, float]:
+        process = PlannerProcess(None)
+        try:
+            await process.start()
+            before = time.perf_counter()
+            there = await process.call(time.perf_counter)
+            return before, there, time.perf_counter()
+        finally:
+            process.close()
+
+    before, there, after = asyncio.run(in_process())
+    assert before <= there <= after
+
+
 def test_a_planner_process_that_dies_fails_its_job_and_the_next_job_gets_a_new_one():
     from service.control.replanner import PlannerDied, PlannerProcess
 

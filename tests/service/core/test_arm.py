@@ -342,3 +342,20 @@ def test_no_detour_is_planned_past_the_budget_and_the_first_candidate_still_is()
     cut = [c for c in tight.candidates if c.verdict.startswith("not planned")]
     assert len(cut) == 1 and cut[0].detour == min(detours) and "8 ms budget" in cut[0].verdict
     assert tight.path is not None and tight.path.certified and tight.path.bound >= arm.link_clearance
+
+
+def test_the_budget_counts_from_when_the_job_was_sent() -> None:
+    """A job that took long to reach the planner has less of its budget left: the first candidate only."""
+    start, goal, env, arm = _hand_beside_a_straight_move()
+    model = WaypointModel.load(SHIPPED_MODEL)
+
+    def judged(sent: float | None) -> list[float]:
+        out = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.1, clock=_Clock(0.005), sent=sent), model)
+        assert out.ok, out.reason
+        return [c.detour for c in out.candidates if c.verdict in ("chosen", "slower")]
+
+    assert len(judged(None)) > 1 and judged(0.0) == judged(None)  # sent just before the planner's first reading
+    late = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.1, clock=_Clock(0.005), sent=-0.1), model)
+    assert [c.detour for c in late.candidates if c.verdict in ("chosen", "slower")] == [0.0]
+    assert late.budget_cut and late.path is not None and late.path.certified
+    assert judged(1.0) == judged(None)  # stamped by a clock ahead of the planner's: from the planner's start
