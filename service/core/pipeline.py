@@ -140,6 +140,27 @@ def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> 
     return traj, ver
 
 
+class _Checks:
+    """``_check`` once per polyline and corner speed within one plan: the same trajectory is never built twice.
+
+    The direct path is tried by ``auto`` first, then often proposed again by the model, and
+    pruning a proposal's one waypoint comes back to it too; ``_check`` is a pure function of its
+    arguments, so a repeat returns what the first call did. A polyline without corners takes no
+    corner speed: its trajectory is the same at every one.
+    """
+
+    def __init__(self, problem: PlanProblem) -> None:
+        self.problem = problem
+        self._done: dict[tuple[bytes, float], tuple[Trajectory, Verification]] = {}
+
+    def __call__(self, waypoints: FloatArray, corner_speed: float) -> tuple[Trajectory, Verification]:
+        wps = np.ascontiguousarray(waypoints, dtype=float).reshape(-1, 3)
+        key = (wps.tobytes(), corner_speed if len(wps) else -1.0)
+        if key not in self._done:
+            self._done[key] = _check(self.problem, wps, corner_speed)
+        return self._done[key]
+
+
 def _polyline_clear(problem: PlanProblem, waypoints: FloatArray) -> bool:
     """``_polylines_clear`` for one candidate (k, 3) [m]: one distance call on its segments."""
     if problem.envelope.is_empty:
@@ -166,22 +187,24 @@ def _polylines_clear(problem: PlanProblem, candidates: list[FloatArray]) -> list
     return [bool(seg.min() >= problem.clearance) for seg in np.split(d, ends[:-1])]
 
 
-def realise(problem: PlanProblem, waypoints: FloatArray) -> Realised | None:
+def realise(problem: PlanProblem, waypoints: FloatArray, checks: _Checks | None = None) -> Realised | None:
     """The shortest verified trajectory through (a pruned, shortened version of) ``waypoints``, or None.
 
-    Smooth corners first (``CORNER_SPEEDS``); see ``_realise_at`` for one corner speed.
+    Smooth corners first (``CORNER_SPEEDS``; the straight line has no corner: one); see
+    ``_realise_at`` for one corner speed. ``checks``: the trajectories ``plan`` built already.
     """
     wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
     if not _polyline_clear(problem, wps):
         return None
-    for corner in CORNER_SPEEDS:
-        r = _realise_at(problem, wps, corner)
+    checks = _Checks(problem) if checks is None else checks
+    for corner in CORNER_SPEEDS if len(wps) else CORNER_SPEEDS[:1]:
+        r = _realise_at(problem, wps, corner, checks)
         if r is not None:
             return r
     return None
 
 
-def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Realised | None:
+def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float, checks: _Checks) -> Realised | None:
     """Prune, then shorten, then verify, at one corner speed; None when nothing through ``proposed`` verifies.
 
     Prune: drop each waypoint whose removal still verifies (paper Fig. 15). Shorten: the
@@ -195,7 +218,7 @@ def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Re
     while k < len(wps):
         fewer = np.delete(wps, k, axis=0)
         if _polyline_clear(problem, fewer):
-            traj, ver = _check(problem, fewer, corner)
+            traj, ver = checks(fewer, corner)
             if ver.ok:
                 wps, kept = fewer, (traj, ver)
                 continue
@@ -204,18 +227,18 @@ def _realise_at(problem: PlanProblem, proposed: FloatArray, corner: float) -> Re
     rungs = [q for q, clear in zip(ladder, _polylines_clear(problem, ladder), strict=True) if clear][::-1]
     best = None
     if rungs:
-        traj, ver = _check(problem, rungs[0], corner)
+        traj, ver = checks(rungs[0], corner)
         if ver.ok:
             best = (traj, ver, rungs[0])
     if best is None:
         if kept is None:
-            kept = _check(problem, wps, corner)
+            kept = checks(wps, corner)
             if not kept[1].ok:
                 return None
         best = (*kept, wps)
         base_length = kept[0].path_length()
         for q in rungs[1:]:
-            traj, ver = _check(problem, q, corner)
+            traj, ver = checks(q, corner)
             if ver.ok:
                 if traj.path_length() < base_length:
                     best = (traj, ver, q)
@@ -285,8 +308,9 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         )
 
     empty = np.zeros((0, 3))
+    checks = _Checks(problem)
     if strategy in ("auto", "direct"):
-        r = realise(problem, empty)
+        r = realise(problem, empty, checks)
         t = timer.add("direct", t)
         if r is not None:
             return done("direct", r, empty)
@@ -297,7 +321,7 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         if strategy == "auto":
             candidates = itertools.islice(candidates, AUTO_MLP_CANDIDATES)
         for candidate in candidates:
-            r = realise(problem, candidate)
+            r = realise(problem, candidate, checks)
             if r is not None:
                 timer.add("mlp", t)
                 return done("mlp", r, np.asarray(candidate).reshape(-1, 3))
@@ -306,7 +330,7 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
             return _failure(PlanStatus.NO_SAFE_PATH, "no waypoint proposal of the model verified", timer, t_start)
     found = search_path(problem.start, problem.goal, env, problem.clearance, problem.grid)
     t = timer.add("search", t)
-    r = realise(problem, found.waypoints) if found.waypoints is not None else None
+    r = realise(problem, found.waypoints, checks) if found.waypoints is not None else None
     t = timer.add("realise", t)
     if r is not None and found.waypoints is not None:
         return done("search", r, found.waypoints)

@@ -125,3 +125,44 @@ def test_the_polyline_screen_drops_without_building_and_never_admits(monkeypatch
     assert r is not None and r.verification.ok and len(built) >= 1  # a clear proposal is built and verified
     p, _, _ = r.trajectory.at_time(np.linspace(0, r.trajectory.duration, 5000))
     assert problem.envelope.distance(p).min() >= problem.clearance - 1e-9
+
+
+def test_a_plan_builds_each_trajectory_once_and_plans_what_it_planned_building_them_again(monkeypatch):
+    """``_Checks``: the straight line, tried first and proposed again, is not built twice; the plans do not change."""
+    import service.core.pipeline as pipeline
+
+    rng = np.random.default_rng(3)
+    problems = []
+    while len(problems) < 40:  # replans in motion beside a hand: the straight line is built, and often refused
+        start, goal, v = rng.uniform(0.1, 0.45, 3), rng.uniform(0.1, 0.45, 3), rng.normal(0.0, 0.12, 3)
+        env = build_envelope({"head": [0.3, 0.8, 0.62], "left_wrist": list(rng.uniform(0.1, 0.45, 3)),
+                              "right_wrist": [0.05, 0.8, 0.12]})
+        if min(env.distance(start), env.distance(goal)) >= 0.08:
+            problems.append(PlanProblem(start, goal, env, start_velocity=v))
+
+    def proposer(p: PlanProblem) -> list[np.ndarray]:  # the straight line again, then a way over
+        return [np.zeros((0, 3)), ((p.start + p.goal) / 2 + np.array([0.0, -0.15, 0.1]))[None, :]]
+
+    built: list[tuple[bytes, float]] = []
+    real_check = pipeline._check
+
+    def counted(problem, waypoints, corner):
+        built.append((np.asarray(waypoints).tobytes(), corner if len(waypoints) else -1.0))
+        return real_check(problem, waypoints, corner)
+
+    monkeypatch.setattr(pipeline, "_check", counted)
+
+    def plans() -> tuple[list, int]:
+        out, repeats = [], 0
+        for problem in problems:
+            built.clear()
+            r = plan(problem, "auto", proposer)
+            repeats += len(built) - len(set(built))
+            out.append((r.status, r.planner, None if r.trajectory is None else r.trajectory.coeffs.tobytes()))
+        return out, repeats
+
+    memoised, none_repeated = plans()
+    monkeypatch.setattr(pipeline._Checks, "__call__", lambda self, w, c: counted(self.problem, w, c))  # no memo
+    again, repeated = plans()
+    assert none_repeated == 0 and repeated > 0
+    assert memoised == again
