@@ -207,7 +207,8 @@ def _scheduling(runs: list[dict]) -> str:
 
 
 def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
-    """The worst whole-arm planning figures over the runs [ms]: p50, p99 in the planner and on a CPU, p99 overall, n.
+    """The worst whole-arm planning figures over the runs [ms]: p50, p99 in the planner and on a CPU, p99 overall
+    and to the planner's start, n.
 
     Also the plans whose detours the budget cut, summed over the runs (when the runs report them).
     """
@@ -219,6 +220,7 @@ def _plan_ms(runs: list[dict]) -> dict[str, float] | None:
             "cpu_p50": max(s.get("cpu_p50", float("nan")) for s in stats),
             "cpu_p99": max(s.get("cpu_p99", float("nan")) for s in stats),
             "p99_wall": max(s["p99_wall"] for s in stats), "n": sum(s["n"] for s in stats),
+            **({"p99_there": max(s["p99_there"] for s in stats)} if all("p99_there" in s for s in stats) else {}),
             **({"budget_cut": sum(s["budget_cut"] for s in stats)} if all("budget_cut" in s for s in stats) else {})}
 
 
@@ -344,8 +346,9 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         "10 ms; in the planner is its wall clock, preempted by the cell's other processes on 2 cores unless it runs "
         "at SCHED_FIFO, on a CPU the work itself): " + "; ".join(
             f"{n}: p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms in the planner (on a CPU p50 {m['cpu_p50']:.1f} ms, "
-            f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result "
-            f"({m['n']:.0f} plans" + (f", {m['budget_cut']:.0f} with detours cut by the planning budget"
+            f"p99 {m['cpu_p99']:.1f} ms), p99 {m['p99_wall']:.1f} ms from the job's start to its result"
+            + (f" and {m['p99_there']:.1f} ms to the planner's start" if "p99_there" in m else "") +
+            f" ({m['n']:.0f} plans" + (f", {m['budget_cut']:.0f} with detours cut by the planning budget"
                                       if "budget_cut" in m else "") + ")" for n, m in plans) + ".",
         "",
         "The service's control task beside it (`GET /v1/cell` `tick_lateness_ms`, 100 Hz ticks, worst run): "

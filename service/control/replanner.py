@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -83,6 +83,7 @@ class PlanOutcome:
     seconds: float = 0.0  # from the job's start to its result, the worker thread's scheduling included
     compute: float = 0.0  # in the planner itself, wall clock (its preemption by other processes included) [s]
     cpu: float = 0.0  # ... of which its thread ran on a CPU [s]
+    way_there: float = 0.0  # from the job's start to the planner's (the pipe and the planner's wake-up) [s]
 
 
 Planner = Callable[[PlanJob], "PlanResult | ArmPlan"]
@@ -166,15 +167,24 @@ def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_p
     _WORKER_PLANNER = auto_planner(model)
 
 
-def _timed_plan(planner: Planner, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
-    """``job``'s result, the seconds it took (wall clock) and the CPU seconds of them."""
+class Timed(NamedTuple):
+    """A job's result, the seconds it took in the planner (wall clock), the CPU seconds of them, and when it began."""
+
+    result: PlanResult | ArmPlan
+    seconds: float
+    cpu: float
+    began: float  # ``time.perf_counter`` when the planner began it: one clock with the service's (CLOCK_MONOTONIC)
+
+
+def _timed_plan(planner: Planner, job: PlanJob) -> Timed:
+    """``job`` planned by ``planner``, timed."""
     t0, c0 = time.perf_counter(), time.thread_time()
     result = planner(job)
-    return result, time.perf_counter() - t0, time.thread_time() - c0
+    return Timed(result, time.perf_counter() - t0, time.thread_time() - c0, t0)
 
 
-def _plan_in_worker(job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
-    """In the planner process: the job's result, the seconds it took there and the CPU seconds of them."""
+def _plan_in_worker(job: PlanJob) -> Timed:
+    """In the planner process: ``job`` planned there, timed."""
     assert _WORKER_PLANNER is not None, "the planner process was not started"
     return _timed_plan(_WORKER_PLANNER, job)
 
@@ -312,8 +322,8 @@ class PlannerProcess:
         """The planner process's scheduling, as in effect."""
         return await self.call(scheduling.describe)
 
-    async def run(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
-        """``job``'s result, the seconds it took in the planner process and the CPU seconds of them."""
+    async def run(self, job: PlanJob) -> Timed:
+        """``job`` planned in the planner process, timed there."""
         return await self.call(_plan_in_worker, job)
 
     def close(self) -> None:
@@ -327,7 +337,7 @@ def record_job(directory: Path, outcome: PlanOutcome) -> Path:
     path = directory / f"{time.time_ns()}.pkl"
     with path.open("wb") as f:
         pickle.dump({"job": outcome.job, "seconds": outcome.seconds, "compute": outcome.compute,
-                     "cpu": outcome.cpu, "error": outcome.error}, f)
+                     "cpu": outcome.cpu, "way_there": outcome.way_there, "error": outcome.error}, f)
     return path
 
 
@@ -380,7 +390,7 @@ class Replanner:
         out, self._done = tuple(self._done), []
         return out
 
-    def _timed(self, job: PlanJob) -> tuple[PlanResult | ArmPlan, float, float]:
+    def _timed(self, job: PlanJob) -> Timed:
         return _timed_plan(self.planner, job)
 
     async def _work(self) -> None:
@@ -390,10 +400,10 @@ class Replanner:
             sent = _stamped(job)
             try:
                 if self.process is not None:
-                    result, compute, cpu = await self.process.run(sent)
+                    result, compute, cpu, began = await self.process.run(sent)
                 else:
-                    result, compute, cpu = await asyncio.to_thread(self._timed, sent)
-                outcome = PlanOutcome(job, result, None, time.perf_counter() - t0, compute, cpu)
+                    result, compute, cpu, began = await asyncio.to_thread(self._timed, sent)
+                outcome = PlanOutcome(job, result, None, time.perf_counter() - t0, compute, cpu, max(began - t0, 0.0))
                 if outcome.seconds > SLOW_PLAN:
                     log.info("slow plan (%s): %.0f ms, %.0f ms of it in the planner, %.0f ms on a CPU",
                              job.context.purpose, outcome.seconds * 1e3, compute * 1e3, cpu * 1e3)

@@ -20,7 +20,7 @@ def _outcome(whole_arm: bool, verdicts: tuple[str, ...] = (), compute: float = 0
     tool = PlanResult(PlanStatus.NO_SAFE_PATH, "x", "none")
     cands = tuple(Candidate(0.08 * k, "mlp", 1.0, 1.0, None, 0.2, v) for k, v in enumerate(verdicts))
     result = None if error else (ArmPlan(tool, None, None, cands) if whole_arm else tool)
-    return PlanOutcome(job, result, error, seconds=compute, compute=compute, cpu=compute)
+    return PlanOutcome(job, result, error, seconds=compute + 0.001, compute=compute, cpu=compute, way_there=0.0005)
 
 
 def test_whole_arm_and_tool_only_plans_are_kept_apart_and_the_budget_cut_ones_counted() -> None:
@@ -31,5 +31,6 @@ def test_whole_arm_and_tool_only_plans_are_kept_apart_and_the_budget_cut_ones_co
     times.record(_outcome(True, error="boom"))  # an error is not a planning time
     stats = times.stats()
     assert stats["whole_arm"]["n"] == 2 and stats["whole_arm"]["budget_cut"] == 1
-    assert stats["whole_arm"]["max"] == 4.0
+    assert stats["whole_arm"]["max"] == 4.0 and stats["whole_arm"]["p99_wall"] > 4.9
+    assert stats["whole_arm"]["p99_there"] == 0.5  # from the job's start to the planner's [ms]
     assert stats["tool_only"]["n"] == 1 and "budget_cut" not in stats["tool_only"]

@@ -66,8 +66,9 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
         try:
             await process.start()
             niceness = await process.call(os.nice, 0)
-            result, seconds, cpu = await process.run(_job(0))
-            assert cpu > 0.0 and seconds > 0.0
+            before = time.perf_counter()
+            result, seconds, cpu, began = await process.run(_job(0))
+            assert cpu > 0.0 and seconds > 0.0 and before < began < time.perf_counter() - seconds
             return niceness, result
         finally:
             process.close()
@@ -140,7 +141,7 @@ def test_a_planner_process_that_dies_fails_its_job_and_the_next_job_gets_a_new_o
             assert ended([second])
             with pytest.raises(PlannerDied):
                 await process.call(os.getpid)
-            result, _, _ = await process.run(_job(0))
+            result, *_ = await process.run(_job(0))
             return first, second, result
         finally:
             process.close()
