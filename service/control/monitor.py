@@ -126,7 +126,10 @@ class SsmMonitor:
         share of the motion that points at the operator) must be at least ``RESUME_SPEED``, twice
         the speed under which a moving arm stops, or the trajectory's own peak speed when that is
         less (the last centimetres to a goal): a hysteresis in speed, so an arm that moves off does
-        not stop again at once unless the operator comes nearer (no stop-and-go creeping).
+        not stop again at once unless the operator comes nearer (no stop-and-go creeping). A motion
+        with no share towards the operator needs only ``CREEP_SPEED``: moving away does not close the
+        separation, so the speed allowed does not fall as it goes (without this, an arm standing where
+        the resting operator leaves it between the two never moved off, not even away).
         """
         v, d = verdict, verdict.separation.distance
         if self.stop_only:
@@ -136,7 +139,7 @@ class SsmMonitor:
         c = share_towards(v.separation.direction, direction)
         allowed = allowed_speed(d - v.update_band, v.reaction_time, v.sensing_z, self.params, towards=c,
                                 measured_speed=v.measured_speed)
-        return allowed >= min(RESUME_SPEED, peak_speed)
+        return allowed >= min(RESUME_SPEED if c > 0.0 else CREEP_SPEED, peak_speed)
 
     def move_off_refusal(self, verdict: SsmVerdict, direction: FloatArray | None, peak_speed: float = np.inf
                          ) -> str | None:

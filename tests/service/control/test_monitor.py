@@ -34,6 +34,31 @@ def test_a_standing_arm_may_move_off_away_from_the_operator_before_it_may_move_t
     assert all(a for a, t in verdicts if t)  # whatever may move towards may move away
 
 
+def test_a_standing_arm_allowed_between_creep_and_resume_speed_moves_off_away_and_keeps_going():
+    """Moving away needs only the creep speed (the separation does not close), and the monitor then lets it go."""
+    u, interval = np.array([1.0, 0.0, 0.0]), 0.01  # from the arm's closest point to the hand; between updates [s]
+
+    def verdict(d: float, v: np.ndarray):
+        return MONITOR.evaluate(ArmSeparation(d, 5, "left_hand", np.zeros(3), u), v, v, T_R, Z_D, interval)
+
+    rest = verdict(1.0, np.zeros(3))
+    # over S_p(0) + the resume margin; less the update band, 1 m/s allowed a metre of slack away (a_s / v_h)
+    d = rest.s_p_rest + rest.update_band + 1.5 * CREEP_SPEED
+    standing = verdict(d, np.zeros(3))
+    assert d >= standing.s_p_rest + MONITOR.resume_margin
+    away, sideways, towards = -u, np.array([0.0, 0.0, 1.0]), np.array([0.3, 0.0, 1.0])
+    assert MONITOR.may_move_off(standing, away) and MONITOR.may_move_off(standing, sideways)
+    assert not MONITOR.may_move_off(standing, towards)  # closing the gap: the resume speed
+    assert "that way" in MONITOR.move_off_refusal(standing, towards)
+    override, speed = 1.0, 0.0
+    for _ in range(200):  # 2 s along a 0.25 m/s trajectory away, the separation held (no credit for moving away)
+        moving = verdict(d, away * speed)
+        override, stop = MONITOR.next_override(override, moving, 0.25, speed, 0.01, None)
+        assert stop is None
+        speed = override * 0.25
+    assert speed >= CREEP_SPEED
+
+
 def test_allowed_under_creep_brakes_a_fast_trajectory_but_not_one_already_slower():
     near = ArmSeparation(0.23, 7, "left_hand", np.zeros(3), np.array([1.0, 0.0, 0.0]))  # just over S_p(0)
     v = MONITOR.evaluate(near, np.array([0.2, 0.0, 0.0]), np.array([0.2, 0.0, 0.0]), T_R, Z_D)
