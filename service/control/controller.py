@@ -33,7 +33,7 @@ from .events import Event, EventLog
 from .follower import Pva, TrajectoryFollower
 from .human import HumanEstimate, HumanSample, HumanTracker, RejectedSample, TrackerSettings
 from .latency import LatencyBudget
-from .monitor import CREEP_SPEED, SsmMonitor, SsmVerdict, measured_speed
+from .monitor import SsmMonitor, SsmVerdict, measured_speed
 from .moves import Move, MoveRegistry, MoveState
 from .plan_times import PlanTimes
 from .policy import Action, ReplanPolicy
@@ -247,7 +247,7 @@ class Controller:
         if move is None or (self.mode is Mode.STOPPED and not self.stops.on_the_wire):
             return None
         why = ("operator stop: the arm holds until POST /v1/resume" if self.stops.operator_hold
-               else self.link.value if self.link is not Link.UP else human_problem) or self._move_off(None, CREEP_SPEED)
+               else self.link.value if self.link is not Link.UP else human_problem) or self._move_off(None)
         if why is not None:
             self.moves.wait(why)
             return None

@@ -39,7 +39,7 @@ class PlanTimes:
         """
         out = {}
         for name, whole in (("whole_arm", True), ("tool_only", False)):
-            kept = np.array([t[:4] for t in self._times if t[4] == whole]).reshape(-1, 4) * 1e3
+            kept = np.array([times for *times, w in self._times if w == whole]).reshape(-1, 4) * 1e3
             if len(kept):
                 out[name] = {"p50": float(np.percentile(kept[:, 0], 50)), "p99": float(np.percentile(kept[:, 0], 99)),
                              "max": float(kept[:, 0].max()), "cpu_p50": float(np.percentile(kept[:, 1], 50)),

@@ -349,8 +349,9 @@ def test_the_budget_counts_from_when_the_job_was_sent() -> None:
     start, goal, env, arm = _hand_beside_a_straight_move()
     model = WaypointModel.load(SHIPPED_MODEL)
 
-    def judged(sent: float | None) -> list[float]:
-        out = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.1, clock=_Clock(0.005), sent=sent), model)
+    def judged(sent: float | None, budget: float = 0.1) -> list[float]:
+        out = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=budget, clock=_Clock(0.005), sent=sent),
+                       model)
         assert out.ok, out.reason
         return [c.detour for c in out.candidates if c.verdict in ("chosen", "slower")]
 
@@ -358,4 +359,5 @@ def test_the_budget_counts_from_when_the_job_was_sent() -> None:
     late = plan_arm(PlanProblem(start, goal, env), replace(arm, budget=0.1, clock=_Clock(0.005), sent=-0.1), model)
     assert [c.detour for c in late.candidates if c.verdict in ("chosen", "slower")] == [0.0]
     assert late.budget_cut and late.path is not None and late.path.certified
-    assert judged(1.0) == judged(None)  # stamped by a clock ahead of the planner's: from the planner's start
+    # stamped by a clock ahead of the planner's: from the planner's start, no budget gained by it
+    assert judged(1.0, budget=0.008) == judged(None, budget=0.008) == [0.0]
