@@ -23,6 +23,7 @@ import struct
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from pydantic import model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -196,11 +197,12 @@ class _PeerAwareHandler(ServerRequestHandler):
             )
         return used
 
-    async def handle_request(self) -> None:
+    async def handle_request(self, *args: Any, **kwargs: Any) -> None:
+        """Handle a request with its peer known to the datastore (pymodbus 3.16.3 passes the PDU, earlier 3.16 none)."""
         peer = self.transport.get_extra_info("peername") if self.transport else None
         token = _PEER.set(str(peer[0]) if peer else "")
         try:
-            await super().handle_request()
+            await super().handle_request(*args, **kwargs)
         finally:
             _PEER.reset(token)
 
