@@ -16,12 +16,23 @@ import numpy as np
 from ..core.geometry import FloatArray
 from ..core.kinematics import moving_link_capsules
 from ..core.separation import ArmSeparation
-from ..core.ssm import ProtectiveSeparation, SsmParameters, allowed_speed, protective_separation
+from ..core.ssm import (
+    CRAWL_SPEED,
+    CREEP_SPEED,
+    ProtectiveSeparation,
+    SsmParameters,
+    allowed_speed,
+    brakes_to_standstill,
+    protective_separation,
+    standstill_speed,
+)
 from ..core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
 from .human import HumanEstimate
 
-CREEP_SPEED = 0.03  # an arm allowed less than this stops (monitored standstill) rather than creeps [m/s]
-RESUME_SPEED = 2 * CREEP_SPEED  # a standing arm moves off only if allowed this much (or its own peak speed) [m/s]
+__all__ = ["CRAWL_SPEED", "CREEP_SPEED", "RESUME_FACTOR", "SsmMonitor", "SsmVerdict", "measured_speed",
+           "share_towards"]
+
+RESUME_FACTOR = 2.0  # a standing arm moves off only if allowed this many times the speed it would stop under [-]
 
 
 def measured_speed(est: HumanEstimate, joints: FloatArray) -> float | None:
@@ -121,30 +132,32 @@ class SsmMonitor:
     def may_move_off(self, verdict: SsmVerdict, direction: FloatArray | None, peak_speed: float = np.inf) -> bool:
         """True when a standing arm may move off along ``direction`` [m] on a trajectory of ``peak_speed`` [m/s].
 
-        ``direction`` None or zero: a retreat. Standing must be safe with ``resume_margin`` to spare,
-        and the speed the monitor will allow (``evaluate``'s, update band included, weighted by the
-        share of the motion that points at the operator) must be at least ``RESUME_SPEED``, twice
-        the speed under which a moving arm stops, or the trajectory's own peak speed when that is
-        less (the last centimetres to a goal): a hysteresis in speed, so an arm that moves off does
-        not stop again at once unless the operator comes nearer (no stop-and-go creeping). A motion
-        with no share towards the operator needs only ``CREEP_SPEED``: moving away does not close the
-        separation, so the speed allowed does not fall as it goes (without this, an arm standing where
-        the resting operator leaves it between the two never moved off, not even away).
+        ``direction`` None or zero: a retreat. The speed the monitor will allow (``evaluate``'s,
+        update band included, weighted by the share of the motion that points at the operator)
+        must be ``RESUME_FACTOR`` times the speed under which a moving arm stops
+        (``ssm.standstill_speed``), or the trajectory's own peak speed when that is less (the last
+        centimetres to a goal): a hysteresis in speed, so an arm that moves off does not stop again
+        at once unless the operator comes nearer (no stop-and-go). A motion with a share towards the
+        operator also needs standing to be safe with ``resume_margin`` to spare. A motion with none
+        needs neither the margin nor the creep speed: it does not close the separation, so the slack
+        it starts with only grows as it goes and S_p(v) keeps within it (ISO/TS 15066 5.5.4: any
+        speed whose S_p fits). Without that, an arm stopped where the resting operator's hands then
+        stayed within S_p(0) + margin + band never moved off, not even away.
         """
         v, d = verdict, verdict.separation.distance
         if self.stop_only:
             return d >= v.s_p_full + v.update_band + self.resume_margin
-        if d < v.s_p_rest + self.resume_margin:
+        c = share_towards(v.separation.direction, np.zeros(3) if direction is None else direction)
+        if c > 0.0 and d < v.s_p_rest + self.resume_margin:
             return False
-        c = share_towards(v.separation.direction, direction)
         allowed = allowed_speed(d - v.update_band, v.reaction_time, v.sensing_z, self.params, towards=c,
                                 measured_speed=v.measured_speed)
-        return allowed >= min(RESUME_SPEED if c > 0.0 else CREEP_SPEED, peak_speed)
+        return allowed >= min(RESUME_FACTOR * float(standstill_speed(c)), peak_speed)
 
     def move_off_refusal(self, verdict: SsmVerdict, direction: FloatArray | None, peak_speed: float = np.inf
                          ) -> str | None:
         """Why a standing arm may not move off along ``direction`` (None: a retreat) at ``peak_speed``, or None."""
-        if self.may_move_off(verdict, direction if direction is not None else np.zeros(3), peak_speed):
+        if self.may_move_off(verdict, direction, peak_speed):
             return None
         what = "too close to move off" + (" that way" if direction is not None else "")
         return (f"separation {verdict.separation.distance:.3f} m {what} (S_p(0) {verdict.s_p_rest:.3f} m, "
@@ -155,9 +168,10 @@ class SsmMonitor:
         """The override after ``dt`` [s], and the reason to stop now (None: keep going).
 
         It falls at most as fast as the monitored stop decelerates and rises at most at the
-        planning acceleration. Allowed less than the creep speed, or braking for ``braking``,
-        the arm brakes and stops once slower than the creep speed; but a trajectory that is itself
-        slower than what is allowed (the last centimetres before its goal) goes on.
+        planning acceleration. Allowed less than the creep speed (the crawl speed for a motion
+        with no share towards the operator: ``ssm.brakes_to_standstill``), or braking for
+        ``braking``, the arm brakes and stops once slower than the creep speed; but a trajectory
+        that is itself slower than what is allowed (the last centimetres before its goal) goes on.
         """
         if self.stop_only:  # full speed, or a protective stop at once
             d = verdict.separation.distance
@@ -170,10 +184,12 @@ class SsmMonitor:
             v_allowed = 0.0
             if commanded_speed < CREEP_SPEED:
                 return override, braking
-        if v_allowed < CREEP_SPEED and planned_speed > v_allowed:
+        towards = 0.0 if verdict.retreating else 1.0
+        if brakes_to_standstill(v_allowed, planned_speed, towards):
             v_allowed = 0.0  # brake to a standstill rather than creep towards S_p(0)
             if commanded_speed < CREEP_SPEED:
-                return override, (f"separation {verdict.separation.distance:.3f} m allows under {CREEP_SPEED:.2f} m/s "
+                floor = float(standstill_speed(towards))
+                return override, (f"separation {verdict.separation.distance:.3f} m allows under {floor:.2f} m/s "
                                   f"(S_p(0) {verdict.s_p_rest:.3f} m, ISO/TS 15066): monitored standstill")
         v_traj = max(planned_speed, 0.01)
         target = min(1.0, v_allowed / v_traj)

@@ -37,7 +37,7 @@ from .kinematics import (
     moving_link_capsules,
     tool_position,
 )
-from .ssm import SsmParameters, allowed_speeds
+from .ssm import SsmParameters, allowed_speeds, brakes_to_standstill
 from .trajectory import Trajectory
 
 HOME_POSTURE = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0])  # the posture of the plain IK [rad]
@@ -49,7 +49,6 @@ SAMPLE_TRAVEL = 0.02  # tool travel between two samples at most (the certificati
 SAMPLE_VELOCITY_CHANGE = 0.04  # [m/s]
 MAX_HALVINGS = 4  # an interval is halved at most this often before its bound stands [-]
 IK_TOLERANCE = 1e-3  # a sample the IK cannot bring within this of the path is unreachable [m]
-CREEP_SPEED = 0.03  # the monitor stops an arm allowed less than this (as ``control.monitor``) [m/s]
 # How far the flange's capsule's axis is from the tool point (the flange frame's origin) at most [m].
 _FLANGE_AXIS_OFFSET = max(float(np.linalg.norm(LINK_CAPSULES[-1][0])), float(np.linalg.norm(LINK_CAPSULES[-1][1])))
 CHOICE_POINTS = 3  # points of the path (and the goal) at which postures are compared [-]
@@ -285,13 +284,14 @@ def _prediction(tau: FloatArray, separation: FloatArray, towards: FloatArray, v_
     """The monitor's override and the time to the goal at trajectory times ``tau`` (n,) [s]; inf if it stops.
 
     At each sample the speed allowed for ``separation`` [m] with ``towards`` [-] of the motion at the
-    person, and the override = allowed / ``v_r`` [m/s], capped at 1.
+    person, and the override = allowed / ``v_r`` [m/s], capped at 1. It stops where the monitor
+    would brake to a standstill (``ssm.brakes_to_standstill``: a motion away crawls on).
     """
     allowed = allowed_speeds(separation, reaction_time, sensing_z, params, towards, measured_speed)
     slowed = v_r > allowed
     override = np.ones(len(tau))
     np.divide(allowed, v_r, out=override, where=slowed)
-    stops = np.flatnonzero((allowed[:-1] < CREEP_SPEED) & slowed[:-1])  # the goal itself is no stop
+    stops = np.flatnonzero(brakes_to_standstill(allowed[:-1], v_r[:-1], towards[:-1]))  # the goal itself is no stop
     stops_at = float(tau[stops[0]]) if len(stops) else None
     if stops_at is not None:
         return SpeedPrediction(float("inf"), stops_at, float(np.min(override)))

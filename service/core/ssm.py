@@ -24,8 +24,9 @@ bounded acceleration ``a_h`` adds over the time the robot needs: S_h = v_m T + a
 with T = T_r + T_s. It replaces the constants both ways: less while the person stands or
 works slowly, more while they move faster than the constants assume.
 
-``allowed_speed`` inverts S_p(v_r) <= separation for the largest robot speed. Pure
-functions, SI units.
+``allowed_speed`` inverts S_p(v_r) <= separation for the largest robot speed.
+``brakes_to_standstill`` is the monitor's stop law at low speed, which the monitor and the
+planner's speed prediction share. Pure functions, SI units.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ from numpy.typing import ArrayLike, NDArray
 # envelope has a hand sphere at each wrist whose radius and C together reach as far as the largest hand
 # (``envelope.hand_sphere_radius``); C also covers the arm capsules' fit to a real forearm. Configurable.
 DEFAULT_INTRUSION = 0.05  # C [m]
+CREEP_SPEED = 0.03  # a motion towards the operator allowed less than this brakes to a monitored standstill [m/s]
+CRAWL_SPEED = 0.01  # a motion with no share towards the operator brakes only when allowed less than this [m/s]
 
 
 @dataclass(frozen=True)
@@ -189,3 +192,25 @@ def allowed_speeds(separation: ArrayLike, reaction_time: float, sensing_uncertai
         root = np.where(qa < 1e-12, slack / qb, (-qb + np.sqrt(qb * qb + 4 * qa * slack)) / (2 * qa))
     out = np.where(slack <= 0.0, 0.0, root)
     return np.asarray(np.where(np.isfinite(sep), out, np.inf))
+
+
+def standstill_speed(towards: ArrayLike) -> NDArray[np.float64]:
+    """The allowed speed [m/s] under which a motion ``towards`` [-] of which points at the operator stops.
+
+    ``CREEP_SPEED`` for a motion that closes the separation, ``CRAWL_SPEED`` for one with no share
+    towards the operator (``towards`` 0): moving away does not close the gap, so the speed allowed
+    does not fall as the arm goes (straight away, the slack and so the speed allowed grow with the
+    time constant v_h / a_s, 1 s by default), and crawling out is safe wherever S_p(v) fits.
+    """
+    return np.where(np.asarray(towards, dtype=float) > 0.0, CREEP_SPEED, CRAWL_SPEED)
+
+
+def brakes_to_standstill(allowed: ArrayLike, speed: ArrayLike, towards: ArrayLike) -> NDArray[np.bool_]:
+    """Where the monitor brakes a motion at ``speed`` [m/s] to a standstill rather than slow it to ``allowed``.
+
+    Allowed [m/s] less than ``standstill_speed(towards)`` while the motion is faster than that: an
+    arm is not left creeping towards S_p(0). A trajectory already slower than what is allowed (the
+    last centimetres before its goal) goes on.
+    """
+    allowed = np.asarray(allowed, dtype=float)
+    return np.asarray((allowed < standstill_speed(towards)) & (np.asarray(speed, dtype=float) > allowed))

@@ -4,10 +4,10 @@ import time
 
 import numpy as np
 
-from service.control.monitor import CREEP_SPEED, SsmMonitor
+from service.control.monitor import CRAWL_SPEED, CREEP_SPEED, RESUME_FACTOR, SsmMonitor, share_towards
 from service.core.envelope import build_envelope
 from service.core.separation import ArmSeparation, arm_separation
-from service.core.ssm import SsmParameters
+from service.core.ssm import SsmParameters, standstill_speed
 
 from .harness import joints_at
 
@@ -81,9 +81,9 @@ def test_the_monitor_is_fast():
 
 
 def test_an_arm_allowed_to_move_off_is_not_stopped_again_by_the_monitor():
-    """No stop-and-go creeping: where a standing arm may move off, the moving arm is allowed over the creep speed."""
+    """No stop-and-go: where a standing arm may move off, the moving arm is allowed over the speed it stops under."""
     rng = np.random.default_rng(3)
-    checked = 0
+    checked = away = 0
     for _ in range(3000):
         u = rng.normal(size=3)
         u /= np.linalg.norm(u)
@@ -94,10 +94,53 @@ def test_an_arm_allowed_to_move_off_is_not_stopped_again_by_the_monitor():
         if not MONITOR.may_move_off(standing, d):
             continue
         checked += 1
-        v = d / np.linalg.norm(d) * CREEP_SPEED
-        moving = MONITOR.evaluate(sep, v, v, t_r, Z_D, interval)
-        assert moving.allowed_speed >= CREEP_SPEED and not moving.too_close
-    assert checked > 500
+        floor = float(standstill_speed(share_towards(u, d)))
+        away += floor == CRAWL_SPEED
+        v = d / np.linalg.norm(d) * floor
+        moving = MONITOR.evaluate(sep, v, 0.25 * v / floor, t_r, Z_D, interval)
+        assert moving.allowed_speed >= floor and not moving.too_close
+        _, stop = MONITOR.next_override(floor / 0.25, moving, 0.25, floor, 0.01, None)
+        assert stop is None
+    assert checked > 500 and away > 100
+
+
+def test_a_standing_arm_within_the_resume_margin_crawls_out_away_from_the_operator():
+    """Allowed under the creep speed, inside the resume margin: away it crawls out and speeds up, towards it stands."""
+    u, interval, dt = np.array([1.0, 0.0, 0.0]), 0.01, 0.01
+
+    def verdict(d: float, v: np.ndarray):
+        return MONITOR.evaluate(ArmSeparation(d, 5, "left_hand", np.zeros(3), u), v, v, T_R, Z_D, interval)
+
+    rest = verdict(1.0, np.zeros(3))
+    d = rest.s_p_rest + rest.update_band + 1.25 * RESUME_FACTOR * CRAWL_SPEED  # 1 m/s allowed per metre of slack
+    standing = verdict(d, np.zeros(3))
+    assert d < standing.s_p_rest + MONITOR.resume_margin and standing.allowed_speed < CREEP_SPEED
+    away, sideways, towards = -u, np.array([0.0, 0.0, 1.0]), np.array([0.3, 0.0, 1.0])
+    assert MONITOR.may_move_off(standing, away) and MONITOR.may_move_off(standing, sideways)
+    assert MONITOR.may_move_off(standing, None)  # a retreat (no motion) too
+    assert not MONITOR.may_move_off(standing, towards)
+    override, speed, t, fastest = 0.0, 0.0, 0.0, 0.0
+    while t < 4.0:  # along a 0.25 m/s trajectory straight away: the separation opens as it goes
+        moving = verdict(d, away * speed)
+        assert speed == 0.0 or moving.allowed_speed >= speed - 1e-9  # S_p(v) within the separation at every tick
+        override, stop = MONITOR.next_override(override, moving, 0.25, speed, dt, None)
+        assert stop is None
+        speed = override * 0.25
+        d, t, fastest = d + speed * dt, t + dt, max(fastest, speed)
+    assert fastest > 4 * CREEP_SPEED  # out of the crawl within 4 s
+    # the operator then closes in on the crawling arm faster than it goes: a monitored standstill before S_p(0)
+    d, override = standing.separation.distance, 0.5 * RESUME_FACTOR * CRAWL_SPEED / 0.25
+    for _ in range(400):
+        speed = override * 0.25
+        moving = verdict(d, away * speed)
+        assert not moving.too_close
+        override, stop = MONITOR.next_override(override, moving, 0.25, speed, dt, None)
+        if stop is not None:
+            assert "monitored standstill" in stop and "0.01 m/s" in stop
+            break
+        d -= 0.2 * dt  # the hand comes on at 0.2 m/s
+    else:
+        raise AssertionError("the crawling arm never stopped")
 
 
 def test_the_measured_speed_is_directed_at_the_arm_and_unknown_until_a_keypoint_has_moved():

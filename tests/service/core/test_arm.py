@@ -27,7 +27,8 @@ from service.core.envelope import Envelope, build_envelope
 from service.core.geometry import closest_points_segments
 from service.core.kinematics import link_capsules, tool_position
 from service.core.pipeline import PlanProblem, plan
-from service.core.ssm import SsmParameters
+from service.core.separation import arm_separation
+from service.core.ssm import CRAWL_SPEED, CREEP_SPEED, SsmParameters, allowed_speed
 from service.core.trajectory import from_knots
 from service.mlp import SHIPPED_MODEL, WaypointModel
 
@@ -361,3 +362,30 @@ def test_the_budget_counts_from_when_the_job_was_sent() -> None:
     assert late.budget_cut and late.path is not None and late.path.certified
     # stamped by a clock ahead of the planner's: from the planner's start, no budget gained by it
     assert judged(1.0, budget=0.008) == judged(None, budget=0.008) == [0.0]
+
+
+def test_the_speed_prediction_lets_an_arm_crawl_away_where_it_stops_one_going_towards() -> None:
+    """Standing allowed under the creep speed: the monitor's stop law (``brakes_to_standstill``) as predicted."""
+    start = np.array([0.4, 0.3, 0.3])
+    q0, _ = ik.solve(start, HOME_POSTURE, HOME_POSTURE)
+    t_r, z_d, params = 0.03, 0.02, SsmParameters()
+
+    def hand_at(x: float) -> Envelope:
+        return build_envelope({"head": (x + 0.3, 0.3, 0.7), "left_wrist": (x, 0.3, 0.3),
+                               "right_wrist": (x + 0.2, 0.5, 0.2)}, hand_radius=HAND)
+
+    def allowed_standing(x: float) -> float:
+        return allowed_speed(arm_separation(q0, hand_at(x)).distance, t_r, z_d, params, towards=0.0)
+
+    lo, hi = 0.4, 1.3  # the hand's x with the standing arm allowed 0.02 m/s away: between crawl and creep
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if allowed_standing(mid) < 0.02 else (lo, mid)
+    env = hand_at(hi)
+    assert CRAWL_SPEED < allowed_standing(hi) < CREEP_SPEED
+    schedule = PostureSchedule.hold(HOME_POSTURE)
+    away, towards = _trajectory(start, start - [0.25, 0.0, 0.0]), _trajectory(start, start + [0.1, 0.0, 0.0])
+    crawl = predict_speed(away, predict(away, q0, schedule, env), env, t_r, z_d, params)
+    assert crawl.stops_at is None and away.duration < crawl.duration < np.inf
+    closing = predict_speed(towards, predict(towards, q0, schedule, env), env, t_r, z_d, params)
+    assert closing.stops_at is not None and closing.duration == np.inf

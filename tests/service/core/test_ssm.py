@@ -9,7 +9,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from service.core.ssm import SsmParameters, allowed_speed, allowed_speeds, protective_separation
+from service.core.ssm import (
+    CRAWL_SPEED,
+    CREEP_SPEED,
+    SsmParameters,
+    allowed_speed,
+    allowed_speeds,
+    brakes_to_standstill,
+    protective_separation,
+)
 
 P = SsmParameters()
 
@@ -107,3 +115,13 @@ def test_allowed_speeds_for_arrays_equal_allowed_speed_one_at_a_time(measured_sp
            for s, c in zip(sep, towards, strict=True)]
     np.testing.assert_array_equal(many, one)
     assert (many == 0.0).any() and np.isinf(many[-3])
+
+
+def test_the_stop_law_brakes_a_closing_motion_under_the_creep_speed_and_one_away_only_under_the_crawl() -> None:
+    allowed = np.array([0.5 * CRAWL_SPEED, 0.5 * (CRAWL_SPEED + CREEP_SPEED), 2 * CREEP_SPEED])
+    fast = np.full(3, 0.25)
+    np.testing.assert_array_equal(brakes_to_standstill(allowed, fast, 1.0), [True, True, False])
+    np.testing.assert_array_equal(brakes_to_standstill(allowed, fast, 0.3), [True, True, False])
+    np.testing.assert_array_equal(brakes_to_standstill(allowed, fast, 0.0), [True, False, False])
+    # a trajectory already slower than allowed (its last centimetres) goes on, whatever its direction
+    np.testing.assert_array_equal(brakes_to_standstill(allowed, 0.5 * allowed, 1.0), [False, False, False])
