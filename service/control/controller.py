@@ -187,9 +187,9 @@ class Controller:
         self.reaction_time = self.latency.reaction_time(est.age(now.mono))
         self.measured_speed = measured_speed(est, fb.joints) if self.settings.measured_human_speed else None
         separation = arm_separation(fb.joints, est.body)
-        v_cmd, v_plan = self.follower.monitored_velocities(self.commanded, separation)
+        v_cmd, v_plan, v_closest = self.follower.monitored_velocities(self.commanded, separation)
         self.verdict = self.monitor.evaluate(separation, v_cmd, v_plan, self.reaction_time, est.sensing_z,
-                                             self.latency.interval_p99, self.measured_speed)
+                                             self.latency.interval_p99, self.measured_speed, v_closest)
         job = None
         if self.mode is Mode.MOVING:
             self._follow(now, dt, human_problem, fb, float(np.linalg.norm(v_plan)))

@@ -8,6 +8,8 @@ so position, velocity and acceleration stay continuous whatever the override is 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..core.arm import ArmPath, solved_joints
@@ -18,6 +20,14 @@ from ..core.trajectory import Trajectory
 
 Pva = tuple[FloatArray, FloatArray, FloatArray]
 LINK_VELOCITY_STEP = 0.01  # trajectory time over which a link's predicted velocity is taken [s]
+
+
+class MonitoredMotion(NamedTuple):
+    """The velocities [m/s] the monitor judges a moving arm by."""
+
+    commanded: FloatArray  # as commanded (the override applied): the robot speed of S_p
+    planned: FloatArray  # unscaled: the trajectory's own, for its direction and speed
+    closest: FloatArray | None  # the closest point's planned velocity, None with the tool alone planned
 
 
 class TrajectoryFollower:
@@ -70,11 +80,12 @@ class TrajectoryFollower:
         """The predicted joints [rad] at trajectory time ``tau`` [s], if planned whole-arm."""
         return None if self.arm is None else self.arm.joints_at(tau)
 
-    def link_velocity(self, link: int, point: FloatArray) -> FloatArray | None:
+    def link_velocity(self, link: int, point: FloatArray, scaled: bool = True) -> FloatArray | None:
         """Predicted velocity [m/s] of ``point`` [m] on the arm's ``link`` now, at the override; None without an arm.
 
         The arm is solved as the PLC solves it (``arm.solved_joints``) now and ``LINK_VELOCITY_STEP``
         of trajectory time ahead (from the first); the point keeps its place along the link's segment.
+        ``scaled`` False: the planned velocity, at full speed (its direction even at override 0).
         """
         if self.arm is None or self.traj is None:
             return None
@@ -88,7 +99,7 @@ class TrajectoryFollower:
         d = b[0, link] - a[0, link]
         s = float(np.clip((point - a[0, link]) @ d / max(float(d @ d), 1e-12), 0.0, 1.0))
         moved = (a[1, link] + s * (b[1, link] - a[1, link])) - (a[0, link] + s * d)
-        return np.asarray(moved / (t1 - t0) * self.override)
+        return np.asarray(moved / (t1 - t0) * (self.override if scaled else 1.0))
 
     def advance(self, dt: float) -> None:
         """Run the clock ``dt`` [s] of real time at the override; take a scheduled trajectory on time."""
@@ -136,17 +147,22 @@ class TrajectoryFollower:
         """Trajectory time [s] left at full speed."""
         return 0.0 if self.traj is None else max(self.traj.duration - self.tau, 0.0)
 
-    def monitored_velocities(self, commanded: Pva | None, separation: ArmSeparation) -> tuple[FloatArray, FloatArray]:
-        """The commanded and the planned (unscaled) velocity [m/s] the monitor judges.
+    def monitored_velocities(self, commanded: Pva | None, separation: ArmSeparation) -> MonitoredMotion:
+        """The commanded and the planned (unscaled) velocity [m/s] the monitor judges, and the closest point's.
 
         The tool's (``commanded``'s); or, when the whole arm is planned, the closest link's where it
-        moves faster (an elbow can outrun the tool). Zero while nothing is followed.
+        moves faster (an elbow can outrun the tool). The closest point's planned velocity comes
+        with them either way (None with the tool alone planned): whether the motion has a share
+        towards the operator is the tool's and that point's to say together. Zero while nothing
+        is followed.
         """
         if not self.active or commanded is None:
-            return np.zeros(3), np.zeros(3)
+            return MonitoredMotion(np.zeros(3), np.zeros(3), None)
         v_cmd, v_plan = commanded[1], self.planned()[1]
         if separation.robot_point is not None and separation.link >= 0:
-            v_link = self.link_velocity(separation.link, separation.robot_point)
-            if v_link is not None and float(np.linalg.norm(v_link)) > float(np.linalg.norm(v_cmd)):
-                return v_link, v_link / max(self.override, 1e-3)
-        return v_cmd, v_plan
+            planned = self.link_velocity(separation.link, separation.robot_point, scaled=False)
+            if planned is not None:
+                if float(np.linalg.norm(planned)) * self.override > float(np.linalg.norm(v_cmd)):
+                    return MonitoredMotion(planned * self.override, planned, planned)
+                return MonitoredMotion(v_cmd, v_plan, planned)
+        return MonitoredMotion(v_cmd, v_plan, None)

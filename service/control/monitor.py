@@ -101,8 +101,8 @@ class SsmMonitor:
         self.stop_only = stop_only
 
     def evaluate(self, separation: ArmSeparation, v_cmd: FloatArray, v_plan: FloatArray, reaction_time: float,
-                 sensing_z: float, update_interval: float = 0.0, measured_speed: float | None = None
-                 ) -> SsmVerdict:
+                 sensing_z: float, update_interval: float = 0.0, measured_speed: float | None = None,
+                 v_closest: FloatArray | None = None) -> SsmVerdict:
         """The verdict for the commanded and planned velocities [m/s], with T_r [s] and Z_d [m].
 
         The separation is known only at each human update: until the next, ``update_interval``
@@ -113,13 +113,16 @@ class SsmMonitor:
         The separation is measured from the joints the PLC reports, and T_r includes the arm's
         response (from a command to the motion it shows in the feedback): the commanded speed
         is then the robot speed of S_p. S_r and S_s take the share of it directed at the
-        operator's closest part (the larger of the commanded and the planned motion's), so S_p
-        is continuous as the direction turns; the stopping time takes the whole speed. With
-        ``measured_speed`` [m/s] the operator's monitored speed bounds S_h (``core.ssm``).
+        operator's closest part (the largest of the commanded, the planned and, given
+        ``v_closest``, the arm's closest point's planned motion's: a tool moving away while the
+        elbow nearest the operator closes in is no retreat), so S_p is continuous as the
+        direction turns; the stopping time takes the whole speed. With ``measured_speed`` [m/s]
+        the operator's monitored speed bounds S_h (``core.ssm``).
         """
         u, p = separation.direction, self.params
         v_r = float(np.linalg.norm(v_cmd))
-        c = max(share_towards(u, v_cmd), share_towards(u, v_plan))
+        c = max(share_towards(u, v_cmd), share_towards(u, v_plan),
+                share_towards(u, v_closest) if v_closest is not None else 0.0)
         away = c == 0.0
         m = measured_speed
         s_p = protective_separation(v_r, reaction_time, sensing_z, p, towards=c, measured_speed=m)

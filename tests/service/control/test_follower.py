@@ -10,6 +10,7 @@ from service.core import ik
 from service.core.arm import HOME_POSTURE, PostureSchedule, predict
 from service.core.envelope import Envelope
 from service.core.kinematics import link_capsules
+from service.core.separation import ArmSeparation
 from service.core.trajectory import from_knots
 
 ELBOW = 4  # the link whose end the swivel sweeps fastest
@@ -62,3 +63,24 @@ def test_a_links_velocity_scales_with_the_override_and_is_zero_at_the_end() -> N
     follower.tau = follower.traj.duration
     at_end = follower.link_velocity(ELBOW, point)
     assert at_end is not None and np.all(at_end == 0.0)
+
+
+def test_the_monitor_gets_the_closest_points_planned_velocity_whichever_is_faster() -> None:
+    """The closest point's planned motion comes with the tool's, even at override 0, so its share is judged."""
+    follower, _ = _swivelling_move()
+    assert follower.traj is not None
+    follower.tau, follower.override = 0.1, 0.0
+    point = link_capsules(follower.joints_at(0.1)[None])[1][0, ELBOW]  # type: ignore[index]
+    sep = ArmSeparation(0.2, ELBOW, "left_hand", point, np.array([1.0, 0.0, 0.0]))
+    commanded = follower.commanded()
+    motion = follower.monitored_velocities(commanded, sep)
+    planned = follower.link_velocity(ELBOW, point, scaled=False)
+    assert motion.closest is not None and planned is not None and float(np.linalg.norm(planned)) > 0.1
+    np.testing.assert_allclose(motion.closest, planned)
+    np.testing.assert_array_equal(motion.commanded, commanded[1])  # standing: the tool's (zero) speed
+    follower.override = 1.0  # moving: the elbow outruns the tool and is the robot speed of S_p
+    motion = follower.monitored_velocities(follower.commanded(), sep)
+    np.testing.assert_allclose(motion.commanded, planned)
+    tool_only = TrajectoryFollower()
+    tool_only.start(follower.traj, None)
+    assert tool_only.monitored_velocities(tool_only.commanded(), sep).closest is None

@@ -162,3 +162,21 @@ def test_the_measured_speed_is_directed_at_the_arm_and_unknown_until_a_keypoint_
     cell.human({**AWAY, "left_wrist": (0.3, 0.8 + 0.015, 0.2)}, dt=0.01)  # as fast, away from every link
     assert measured_speed(cell.c.tracker.estimate, q) == 0.0
     assert measured_speed(Cell().c.tracker.estimate, q) == 0.0  # no keypoints (the controller holds on unknown data)
+
+
+def test_a_tool_moving_away_while_the_closest_point_closes_in_is_no_retreat():
+    """Share towards the operator: the tool's and the closest point's: an elbow closing in keeps the creep rule."""
+    u, interval = np.array([1.0, 0.0, 0.0]), 0.01
+    rest = MONITOR.evaluate(ArmSeparation(1.0, 4, "left_hand", np.zeros(3), u), np.zeros(3), np.zeros(3), T_R, Z_D,
+                            interval)
+    d = rest.s_p_rest + rest.update_band + 0.02  # allowed about 0.02 m/s with nothing of it towards the operator
+    sep = ArmSeparation(d, 4, "left_hand", np.zeros(3), u)
+    tool = -u * 0.015  # the tool crawls away...
+    elbow = u * 0.1  # ...while the elbow, nearest the operator, is planned to close in
+    alone = MONITOR.evaluate(sep, tool, tool / 0.06, T_R, Z_D, interval)
+    both = MONITOR.evaluate(sep, tool, tool / 0.06, T_R, Z_D, interval, v_closest=elbow)
+    assert alone.retreating and not both.retreating
+    assert both.s_p.total > alone.s_p.total and both.allowed_speed < alone.allowed_speed
+    assert MONITOR.next_override(0.06, alone, 0.25, 0.015, 0.01, None)[1] is None  # crawling out
+    _, stop = MONITOR.next_override(0.06, both, 0.25, 0.015, 0.01, None)
+    assert stop is not None and "monitored standstill" in stop
