@@ -151,8 +151,8 @@ class SsmMonitor:
         if self.stop_only:
             return d >= v.s_p_full + v.update_band + self.resume_margin
         c = share_towards(v.separation.direction, np.zeros(3) if direction is None else direction)
-        if c > 0.0 and d < v.s_p_rest + self.resume_margin:
-            return False
+        if d < v.s_p_rest + (self.resume_margin if c > 0.0 else 0.0):
+            return False  # too close to stand, whatever the trajectory's peak speed (even none)
         allowed = allowed_speed(d - v.update_band, v.reaction_time, v.sensing_z, self.params, towards=c,
                                 measured_speed=v.measured_speed)
         return allowed >= min(RESUME_FACTOR * float(standstill_speed(c)), peak_speed)

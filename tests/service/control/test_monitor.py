@@ -180,3 +180,12 @@ def test_a_tool_moving_away_while_the_closest_point_closes_in_is_no_retreat():
     assert MONITOR.next_override(0.06, alone, 0.25, 0.015, 0.01, None)[1] is None  # crawling out
     _, stop = MONITOR.next_override(0.06, both, 0.25, 0.015, 0.01, None)
     assert stop is not None and "monitored standstill" in stop
+
+
+def test_a_standing_arm_under_s_p0_may_not_move_off_even_on_a_trajectory_that_barely_moves():
+    u = np.array([1.0, 0.0, 0.0])
+    rest = MONITOR.evaluate(ArmSeparation(1.0, 4, "left_hand", np.zeros(3), u), np.zeros(3), np.zeros(3), T_R, Z_D)
+    close = MONITOR.evaluate(ArmSeparation(rest.s_p_rest - 0.001, 4, "left_hand", np.zeros(3), u), np.zeros(3),
+                             np.zeros(3), T_R, Z_D)
+    for direction in (-u, None, u):
+        assert not MONITOR.may_move_off(close, direction, peak_speed=0.0)
