@@ -198,7 +198,10 @@ class _PeerAwareHandler(ServerRequestHandler):
         return used
 
     async def handle_request(self, *args: Any, **kwargs: Any) -> None:
-        """Handle a request with its peer known to the datastore (pymodbus 3.16.3 passes the PDU, earlier 3.16 none)."""
+        """Handle a request with its peer known to the datastore.
+
+        Whatever pymodbus passes goes on: 3.16.3 passes the PDU, the releases before it none.
+        """
         peer = self.transport.get_extra_info("peername") if self.transport else None
         token = _PEER.set(str(peer[0]) if peer else "")
         try:

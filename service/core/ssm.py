@@ -208,8 +208,8 @@ def standstill_speed(towards: ArrayLike) -> NDArray[np.float64]:
 def brakes_to_standstill(allowed: ArrayLike, speed: ArrayLike, towards: ArrayLike) -> NDArray[np.bool_]:
     """Where the monitor brakes a motion at ``speed`` [m/s] to a standstill rather than slow it to ``allowed``.
 
-    Allowed [m/s] less than ``standstill_speed(towards)`` while the motion is faster than that: an
-    arm is not left creeping towards S_p(0). A trajectory already slower than what is allowed (the
+    Allowed [m/s] less than ``standstill_speed(towards)`` while the motion is faster than what is
+    allowed: an arm is not left creeping towards S_p(0). A trajectory already slower than what is allowed (the
     last centimetres before its goal) goes on.
     """
     allowed = np.asarray(allowed, dtype=float)
