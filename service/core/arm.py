@@ -259,7 +259,8 @@ def predict_speed(traj: Trajectory, path: ArmPath, envelope: Envelope, reaction_
     """The override the monitor will apply along ``path`` and the time it takes.
 
     At each sample: the separation less ``band`` (what the person can close between two
-    updates), the share of the arm's closest point's motion towards the person, the speed
+    updates), the share of the motion towards the person's closest part (the larger of the
+    tool's and the arm's closest point's, as the monitor takes it), the speed
     allowed (``ssm.allowed_speeds``), and the override = allowed / the arm's fastest relevant
     speed (the tool's, or the closest point's when it is faster), capped at 1.
     """
@@ -273,7 +274,9 @@ def predict_speed(traj: Trajectory, path: ArmPath, envelope: Envelope, reaction_
     u = human - robot
     u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-9)
     speed_pt = np.linalg.norm(v_pt, axis=1)
-    towards = np.clip(np.sum(v_pt * u, axis=1) / np.maximum(speed_pt, 1e-9), 0.0, 1.0)
+    # the monitor's share (``Monitor.evaluate``): the tool's or the closest point's, whichever points more at the person
+    towards = np.clip(np.maximum(np.sum(v_pt * u, axis=1) / np.maximum(speed_pt, 1e-9),
+                                 np.sum(v * u, axis=1) / np.maximum(v_tool, 1e-9)), 0.0, 1.0)
     v_r = np.maximum(v_tool, speed_pt)
     return _prediction(path.tau, path.separation - band, towards, v_r, reaction_time, sensing_z, params,
                        measured_speed)

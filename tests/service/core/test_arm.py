@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -389,3 +390,35 @@ def test_the_speed_prediction_lets_an_arm_crawl_away_where_it_stops_one_going_to
     assert crawl.stops_at is None and away.duration < crawl.duration < np.inf
     closing = predict_speed(towards, predict(towards, q0, schedule, env), env, t_r, z_d, params)
     assert closing.stops_at is not None and closing.duration == np.inf
+
+
+def test_the_speed_prediction_counts_the_tools_share_as_the_monitor_does() -> None:
+    """A tool heading at the person while the elbow nearest them backs off is no retreat: it stops, as the monitor."""
+    q0, _ = ik.solve(START, HOME_POSTURE, HOME_POSTURE)
+    t_r, z_d, params = 0.03, 0.02, SsmParameters()
+    near = arm_separation(q0, build_envelope(BESIDE_THE_ELBOW, hand_radius=HAND))
+    away_from_arm = near.direction  # the hand beside the elbow, moved straight off the arm
+
+    def person_off(s: float) -> Envelope:
+        return build_envelope({k: tuple(np.add(p, s * away_from_arm)) for k, p in BESIDE_THE_ELBOW.items()},
+                              hand_radius=HAND)
+
+    def allowed_standing(s: float) -> float:
+        return allowed_speed(arm_separation(q0, person_off(s)).distance, t_r, z_d, params, towards=0.0)
+
+    lo, hi = 0.0, 0.5  # the person's shift with the standing arm allowed 0.02 m/s away: between crawl and creep
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if allowed_standing(mid) < 0.02 else (lo, mid)
+    env = person_off(hi)
+    assert CRAWL_SPEED < allowed_standing(hi) < CREEP_SPEED
+    traj = _trajectory(START, START + [0.08, 0.0, 0.0])  # the tool's way: along x, towards the person's hand
+    path = predict(traj, q0, PostureSchedule.hold(HOME_POSTURE), env)
+    nearest = [arm_separation(q, env) for q in path.q]
+    _, v_tool, _ = traj.at_time(path.tau)
+    tool_share = [float(v @ s.direction) / max(float(np.linalg.norm(v)), 1e-9)
+                  for v, s in zip(v_tool, nearest, strict=True)]
+    backs_off = [float((b.robot_point - a.robot_point) @ a.direction) for a, b in itertools.pairwise(nearest)]
+    assert max(tool_share) > 0.5 and max(backs_off) <= 0.0  # the tool closes in, the arm's closest point backs off
+    prediction = predict_speed(traj, path, env, t_r, z_d, params)
+    assert prediction.stops_at is not None and prediction.duration == np.inf
