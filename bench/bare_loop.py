@@ -10,6 +10,7 @@ import argparse
 import asyncio
 import json
 import signal
+import subprocess
 import sys
 import time
 
@@ -36,6 +37,20 @@ async def _run(seconds: float, period: float) -> dict:
     x = np.array(late) * 1e3
     return {"samples": len(x), "p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
             "max": float(x.max()), "missed": missed}
+
+
+def start(loop: str, seconds: float = 1e9) -> subprocess.Popen:
+    """The bare loop as a process of its own beside a run; ``finish`` it for its figures."""
+    return subprocess.Popen([sys.executable, "-m", "bench.bare_loop", "--loop", loop, "--seconds", str(seconds)],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def finish(proc: subprocess.Popen) -> dict | None:
+    """Stop a loop ``start`` began (SIGTERM) and read its figures [ms]; None if it printed none."""
+    if proc.poll() is None:
+        proc.terminate()
+    out, _ = proc.communicate(timeout=10)
+    return json.loads(out) if out.strip() else None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,6 +23,8 @@ Counted per run from the task runner and the PLC's flight record: moves done per
 failed or timed out and why, standstill (a move pending and no point of the arm moving), contacts
 while moving (pybullet, the operator's body with hands), the least true separation while moving,
 and who closed the gap before each protective stop, the operator or the arm (``bench.stop_cause``).
+Beside each run, the floor on the same cores: a bare uvloop loop's lateness (``bench.bare_loop``), and
+after it the run's plan jobs replayed alone (``bench.replay_plans``).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import replay_plans, stop_cause, waiting
+from bench import bare_loop, replay_plans, stop_cause, waiting
 from bench.doc import write_between
 from simulator.cell import CellRun, generic_reason, run_cell
 from simulator.record import in_motion, true_separation
@@ -88,7 +90,12 @@ def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple
         env = {**pol.env, "SPADER_PLAN_RECORD": str(where / "plans")}  # every plan job, for the replay alone
         run = CellRun(f"{sc.name} {pol.name}", sc if pol.operator else None, sc.task, seconds, env,
                       operator_seconds=seconds + 10.0)
-        report = run_cell(run, where)
+        floor = bare_loop.start("uvloop")  # the floor beside the run: a bare event loop on the same cores
+        try:
+            report = run_cell(run, where)
+        finally:  # the bare loop never outlives the run, whatever fails
+            floor_ms = bare_loop.finish(floor)
+        report["bare_loop_ms"] = floor_ms
         report["operator_peak_speed_mps"] = _peak_speed(where / "operator.jsonl")
         rows = record_rows(where / "plc.jsonl")  # the PLC's flight record, read once
         report["timeline"] = _timeline(rows, report)
@@ -176,6 +183,7 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
             "plan_ms": _plan_ms(runs),
             "scheduling": _scheduling(runs),
             "tick_lateness_ms": _worst(runs, "tick_lateness_ms"),
+            "bare_loop_ms": _worst(runs, "bare_loop_ms"),
             "plans_alone": _pooled(runs, "plans_alone_cpu_ms"),
             "plans_alone_moving": _pooled(runs, "plans_alone_cpu_ms_moving"),
             "plans_idle": _pooled(runs, "plans_idle_cpu_ms"),
@@ -351,10 +359,13 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
             f" ({m['n']:.0f} plans" + (f", {m['budget_cut']:.0f} with detours cut by the planning budget"
                                       if "budget_cut" in m else "") + ")" for n, m in plans) + ".",
         "",
-        "The service's control task beside it (`GET /v1/cell` `tick_lateness_ms`, 100 Hz ticks, worst run): "
-        + "; ".join(
+        "The service's control task beside it (`GET /v1/cell` `tick_lateness_ms`, 100 Hz ticks, worst run), and the "
+        "floor beside each run, a bare uvloop loop at 100 Hz as its own process, time-shared, on the same cores from "
+        "the cell's start to its end (`bench/bare_loop.py`; worst run): " + "; ".join(
             f"{n}: lateness p50 {t['p50']:.2f} ms, p99 {t['p99']:.2f} ms, max {t['max']:.1f} ms, {t['missed']:.0f} "
-            "ticks missed" for n, s in summ.items() if (t := s.get("tick_lateness_ms"))) + ".",
+            "ticks missed" + (f" (the bare loop p99 {f['p99']:.2f} ms, max {f['max']:.1f} ms)"
+                              if (f := s.get("bare_loop_ms")) else "")
+            for n, s in summ.items() if (t := s.get("tick_lateness_ms"))) + ".",
         "",
         "The same jobs replayed alone after each run, in the benchmark's process with nothing else running "
         "(recorded with `SPADER_PLAN_RECORD`, `python -m bench.replay_plans DIR`; CPU, the least of 3, over both "

@@ -33,6 +33,7 @@ import httpx
 import numpy as np
 from pymodbus.client import AsyncModbusTcpClient
 
+from bench import bare_loop
 from gateway import tags
 from gateway.blocks import Feedback, SetpointBlock
 from gateway.tags import CommandMode
@@ -336,11 +337,6 @@ async def _steps(url: str, gw: int, op: Operator, steps: int) -> dict:
             "http_rtt_ms": answered}
 
 
-def _bare(loop: str, seconds: float) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "bench.bare_loop", "--loop", loop, "--seconds", str(seconds)],
-                            stdout=subprocess.PIPE, text=True)
-
-
 def run(cfg: Config, probes: int, steps: int, logdir: Path) -> dict:
     """One configuration end to end."""
     gw, http = free_port(), free_port()
@@ -370,7 +366,7 @@ def run(cfg: Config, probes: int, steps: int, logdir: Path) -> dict:
         time.sleep(1.0)
         tag = asyncio.run(_update_to_tag(url, gw, op, probes))  # the arm at rest at A
         t_load = time.monotonic()
-        bare = {name: _bare(name, 1e9) for name in ("asyncio", "uvloop")}
+        bare = {name: bare_loop.start(name) for name in ("asyncio", "uvloop")}
         try:
             driver = threading.Thread(target=_driver, args=(url, stop), daemon=True)
             driver.start()
@@ -382,10 +378,7 @@ def run(cfg: Config, probes: int, steps: int, logdir: Path) -> dict:
         finally:  # the bare loops never outlive the run, whatever fails
             for p in bare.values():
                 p.terminate()
-        floors = {}
-        for name, p in bare.items():
-            out, _ = p.communicate(timeout=10)
-            floors[name] = json.loads(out) if out.strip() else None
+        floors = {name: bare_loop.finish(p) for name, p in bare.items()}
         stop.set()
         for th in (*threads, driver):
             th.join(timeout=5)
