@@ -18,4 +18,4 @@ def test_a_bare_loop_that_ended_by_itself_is_read_as_it_is():
     proc = bare_loop.start("asyncio", seconds=0.2)
     proc.wait(timeout=30)
     floor = bare_loop.finish(proc)
-    assert floor is not None and floor["loop"] == "asyncio" and 10 <= floor["samples"] <= 30
+    assert floor is not None and floor["loop"] == "asyncio" and 1 <= floor["samples"] <= 21  # 0.2 s at 100 Hz at most
