@@ -24,6 +24,7 @@ from ..core.ssm import (
     allowed_speed,
     brakes_to_standstill,
     protective_separation,
+    shares_towards,
     standstill_speed,
 )
 from ..core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
@@ -66,8 +67,7 @@ def share_towards(direction: FloatArray | None, velocity: FloatArray | None) -> 
     """Share [0, 1] of ``velocity`` that points along ``direction`` (1 when unknown, 0 at rest)."""
     if direction is None or velocity is None:
         return 1.0
-    speed = float(np.linalg.norm(velocity))
-    return 0.0 if speed < 1e-9 else min(max(float(velocity @ direction) / speed, 0.0), 1.0)
+    return float(shares_towards(direction, velocity))
 
 
 @dataclass(frozen=True, eq=False)

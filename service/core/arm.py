@@ -37,7 +37,7 @@ from .kinematics import (
     moving_link_capsules,
     tool_position,
 )
-from .ssm import SsmParameters, allowed_speeds, brakes_to_standstill
+from .ssm import SsmParameters, allowed_speeds, brakes_to_standstill, shares_towards
 from .trajectory import Trajectory
 
 HOME_POSTURE = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0])  # the posture of the plain IK [rad]
@@ -273,11 +273,9 @@ def predict_speed(traj: Trajectory, path: ArmPath, envelope: Envelope, reaction_
     v_pt = np.vstack([np.diff(robot, axis=0) / dt[:, None], np.zeros((1, 3))])
     u = human - robot
     u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-9)
-    speed_pt = np.linalg.norm(v_pt, axis=1)
-    # the monitor's share (``Monitor.evaluate``): the tool's or the closest point's, whichever points more at the person
-    towards = np.clip(np.maximum(np.sum(v_pt * u, axis=1) / np.maximum(speed_pt, 1e-9),
-                                 np.sum(v * u, axis=1) / np.maximum(v_tool, 1e-9)), 0.0, 1.0)
-    v_r = np.maximum(v_tool, speed_pt)
+    # the monitor's share (``SsmMonitor.evaluate``): the tool's or the closest point's, whichever is the larger
+    towards = np.maximum(shares_towards(u, v_pt), shares_towards(u, v))
+    v_r = np.maximum(v_tool, np.linalg.norm(v_pt, axis=1))
     return _prediction(path.tau, path.separation - band, towards, v_r, reaction_time, sensing_z, params,
                        measured_speed)
 

@@ -194,6 +194,18 @@ def allowed_speeds(separation: ArrayLike, reaction_time: float, sensing_uncertai
     return np.asarray(np.where(np.isfinite(sep), out, np.inf))
 
 
+def shares_towards(direction: ArrayLike, velocity: ArrayLike) -> NDArray[np.float64]:
+    """Share [0, 1] of each ``velocity`` [m/s] (..., 3) along its unit ``direction`` (..., 3) to the operator.
+
+    0 at rest (under 1e-9 m/s) and for a motion square to or away from the operator: the weight
+    of S_r and S_s, as the monitor and the planner's speed prediction take it.
+    """
+    v, d = np.asarray(velocity, dtype=float), np.asarray(direction, dtype=float)
+    speed = np.linalg.norm(v, axis=-1)
+    share = np.clip(np.sum(v * d, axis=-1) / np.maximum(speed, 1e-9), 0.0, 1.0)
+    return np.where(speed < 1e-9, 0.0, share)
+
+
 def standstill_speed(towards: ArrayLike) -> NDArray[np.float64]:
     """The allowed speed [m/s] under which a motion ``towards`` [-] of which points at the operator stops.
 

@@ -365,6 +365,22 @@ def test_the_budget_counts_from_when_the_job_was_sent() -> None:
     assert judged(1.0, budget=0.008) == judged(None, budget=0.008) == [0.0]
 
 
+def _where_standing_crawls(q0: np.ndarray, person_at, lo: float, hi: float, t_r: float, z_d: float,  # noqa: ANN001
+                           params: SsmParameters) -> Envelope:
+    """``person_at(s)`` at the s in [lo, hi] where the arm standing at ``q0`` is allowed 0.02 m/s away [m/s].
+
+    Between the crawl and the creep speed: a motion away crawls there, one towards the person stops.
+    """
+    def allowed_standing(s: float) -> float:
+        return allowed_speed(arm_separation(q0, person_at(s)).distance, t_r, z_d, params, towards=0.0)
+
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if allowed_standing(mid) < 0.02 else (lo, mid)
+    assert CRAWL_SPEED < allowed_standing(hi) < CREEP_SPEED
+    return person_at(hi)
+
+
 def test_the_speed_prediction_lets_an_arm_crawl_away_where_it_stops_one_going_towards() -> None:
     """Standing allowed under the creep speed: the monitor's stop law (``brakes_to_standstill``) as predicted."""
     start = np.array([0.4, 0.3, 0.3])
@@ -375,15 +391,7 @@ def test_the_speed_prediction_lets_an_arm_crawl_away_where_it_stops_one_going_to
         return build_envelope({"head": (x + 0.3, 0.3, 0.7), "left_wrist": (x, 0.3, 0.3),
                                "right_wrist": (x + 0.2, 0.5, 0.2)}, hand_radius=HAND)
 
-    def allowed_standing(x: float) -> float:
-        return allowed_speed(arm_separation(q0, hand_at(x)).distance, t_r, z_d, params, towards=0.0)
-
-    lo, hi = 0.4, 1.3  # the hand's x with the standing arm allowed 0.02 m/s away: between crawl and creep
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if allowed_standing(mid) < 0.02 else (lo, mid)
-    env = hand_at(hi)
-    assert CRAWL_SPEED < allowed_standing(hi) < CREEP_SPEED
+    env = _where_standing_crawls(q0, hand_at, 0.4, 1.3, t_r, z_d, params)  # the hand's x
     schedule = PostureSchedule.hold(HOME_POSTURE)
     away, towards = _trajectory(start, start - [0.25, 0.0, 0.0]), _trajectory(start, start + [0.1, 0.0, 0.0])
     crawl = predict_speed(away, predict(away, q0, schedule, env), env, t_r, z_d, params)
@@ -403,15 +411,7 @@ def test_the_speed_prediction_counts_the_tools_share_as_the_monitor_does() -> No
         return build_envelope({k: tuple(np.add(p, s * away_from_arm)) for k, p in BESIDE_THE_ELBOW.items()},
                               hand_radius=HAND)
 
-    def allowed_standing(s: float) -> float:
-        return allowed_speed(arm_separation(q0, person_off(s)).distance, t_r, z_d, params, towards=0.0)
-
-    lo, hi = 0.0, 0.5  # the person's shift with the standing arm allowed 0.02 m/s away: between crawl and creep
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if allowed_standing(mid) < 0.02 else (lo, mid)
-    env = person_off(hi)
-    assert CRAWL_SPEED < allowed_standing(hi) < CREEP_SPEED
+    env = _where_standing_crawls(q0, person_off, 0.0, 0.5, t_r, z_d, params)  # the person's shift
     traj = _trajectory(START, START + [0.08, 0.0, 0.0])  # the tool's way: along x, towards the person's hand
     path = predict(traj, q0, PostureSchedule.hold(HOME_POSTURE), env)
     nearest = [arm_separation(q, env) for q in path.q]

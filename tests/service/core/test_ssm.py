@@ -17,6 +17,7 @@ from service.core.ssm import (
     allowed_speeds,
     brakes_to_standstill,
     protective_separation,
+    shares_towards,
 )
 
 P = SsmParameters()
@@ -125,3 +126,10 @@ def test_the_stop_law_brakes_a_closing_motion_under_the_creep_speed_and_one_away
     np.testing.assert_array_equal(brakes_to_standstill(allowed, fast, 0.0), [True, False, False])
     # a trajectory already slower than allowed (its last centimetres) goes on, whatever its direction
     np.testing.assert_array_equal(brakes_to_standstill(allowed, 0.5 * allowed, 1.0), [False, False, False])
+
+
+def test_the_share_towards_the_operator_is_the_velocitys_cosine_at_them_and_nothing_at_rest_or_away() -> None:
+    to_operator = np.array([[1.0, 0.0, 0.0]] * 5)
+    velocity = np.array([[0.2, 0.0, 0.0], [0.1, 0.1, 0.0], [0.0, 0.3, 0.0], [-0.2, 0.0, 0.0], [1e-10, 0.0, 0.0]])
+    assert shares_towards(to_operator, velocity) == pytest.approx([1.0, np.sqrt(0.5), 0.0, 0.0, 0.0])
+    assert float(shares_towards(to_operator[0], velocity[1])) == pytest.approx(np.sqrt(0.5))  # one velocity alone
