@@ -51,6 +51,7 @@ from simulator.scenarios import COLLAB_SECONDS, collab
 BEGIN, END = "<!-- collab:begin -->", "<!-- collab:end -->"
 ABSENT = "operator absent"
 STOP5 = "SPADER, monitored stop at 5 m/s^2"
+ABLATION_VARIANTS = 2  # the two policies that are not the issue's (a planner priority, a faster stop) run on so many
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,7 @@ class Policy:
     name: str
     operator: bool
     env: dict[str, str]
+    variants: int | None = None  # it runs on the first this many variants only (None: on all of them)
 
 
 POLICIES = (
@@ -70,12 +72,16 @@ POLICIES = (
     Policy("spader", "SPADER", True, {}),
     Policy("spader-measured", "SPADER, measured human speed", True, {"SPADER_SSM_HUMAN_SPEED": "measured"}),
     # the cell's service time-shared, as before: what SCHED_FIFO buys the plan's time and costs the control task's ticks
-    Policy("spader-timeshared", "SPADER, time-shared", True, {"SPADER_REALTIME_PRIORITY": "0"}),
+    Policy("spader-timeshared", "SPADER, time-shared", True, {"SPADER_REALTIME_PRIORITY": "0"},
+           variants=ABLATION_VARIANTS),
     # what S_p's slope costs: v_h / a_s is 1.0 s of it at the default a_s; an arm whose stopping data certify a
     # faster monitored stop may set it (not the default: the integrator's risk assessment decides)
-    Policy("spader-stop5", STOP5, True, {"SPADER_SSM_STOP_DECELERATION": "5"}),
+    Policy("spader-stop5", STOP5, True, {"SPADER_SSM_STOP_DECELERATION": "5"}, variants=ABLATION_VARIANTS),
 )
-VARIANTS = (("y+", 1), ("x+", 2))  # (the bench's side, the operator's seed)
+# (the bench's side, the operator's seed). Four operators, over the three sides: with two, the same code and operator
+# gave the direct-path policy 13 moves in one run and 5 in the next (its trap facing the operator comes and goes
+# with timing), too few runs to tell a ratio of 1.3 from that noise.
+VARIANTS = (("y+", 1), ("x+", 2), ("x-", 3), ("y+", 4))
 
 
 def run_variant(side: str, seed: int, seconds: float, out: Path, policies: tuple[Policy, ...] = POLICIES,
@@ -150,7 +156,8 @@ def _timeline(rows: list[dict], report: dict) -> dict:
 
 
 def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
-    """Per policy over the variants: throughput (mean), its ratio to operator absent, the worst safety figures."""
+    """Per policy over the variants it ran on: throughput (mean), its ratio to operator absent there, the worst
+    safety figures."""
     out: dict[str, dict] = {}
     for pol in POLICIES:
         runs = [v[pol.name] for v in results.values() if pol.name in v]
@@ -195,10 +202,23 @@ def summary(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
                                                                     if "stopped_by_separation_s" in r),
                                                                   strict=True)],
         }
-    base = out.get(ABSENT, {}).get("moves_per_minute", 0.0)
-    for v in out.values():
-        v["ratio_to_absent"] = v["moves_per_minute"] / base if base > 0 else float("nan")
+    for name, v in out.items():
+        v["ratio_to_absent"] = ratio_to_absent(results, name)
     return out
+
+
+def ratio_to_absent(results: dict[str, dict[str, dict]], name: str) -> float:
+    """Mean moves per minute of policy ``name`` over the benches it ran on, against the operator absent's on the
+    same benches (nan without those)."""
+    runs = [(r[name]["moves_per_minute"], r[ABSENT]["moves_per_minute"]) for r in results.values()
+            if name in r and ABSENT in r]
+    base = float(np.mean([b for _, b in runs])) if runs else 0.0
+    return float(np.mean([m for m, _ in runs])) / base if base > 0 else float("nan")
+
+
+def policies_on(variant: int, policies: tuple[Policy, ...] = POLICIES) -> tuple[Policy, ...]:
+    """The policies that run on the ``variant``-th bench (from 0)."""
+    return tuple(p for p in policies if p.variants is None or variant < p.variants)
 
 
 def _scheduling(runs: list[dict]) -> str:
@@ -267,7 +287,7 @@ def plots(results: dict[str, dict[str, dict]], summ: dict[str, dict], img: Path)
     variants = list(results)
     width = 0.8 / max(len(variants), 1)
     for k, var in enumerate(variants):
-        vals = [results[var].get(n, {}).get("moves_per_minute", 0.0) for n in names]
+        vals = [results[var].get(n, {}).get("moves_per_minute", np.nan) for n in names]  # nan: not run there
         ax.bar(x + (k - (len(variants) - 1) / 2) * width, vals, width, label=f"bench {var}")
     ax.plot(x, [summ[n]["moves_per_minute"] for n in names], "k_", markersize=30, label="mean")
     ax.set_xticks(x, [textwrap.fill(n, 16) for n in names], fontsize=8)
@@ -329,9 +349,10 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         "",
         f"`bench/collab.py`, real processes (`spader cell` with the task runner), {seconds:.0f} s per run, "
         f"{len(results)} benches ({', '.join(results)}: the bench's side of the cell and the operator model's "
-        "seed). The operator rests 1 to 4 s, reaches with one or both hands into the half of the cell nearest "
-        "the bench and works there 0.5 to 2.5 s (`simulator.scenarios.bench_operator`); the arm cycles through "
-        "four goals, two in each half, dwelling 0.5 s at each. Every policy plays the same operator file and task.",
+        f"seed; the last two policies, not the issue's, on the first {ABLATION_VARIANTS}). The operator rests 1 to "
+        "4 s, reaches with one or both hands into the half of the cell nearest the bench and works there 0.5 to "
+        "2.5 s (`simulator.scenarios.bench_operator`); the arm cycles through four goals, two in each half, "
+        "dwelling 0.5 s at each. On each bench every policy plays the same operator file and task.",
         "",
         "| policy | moves / min (per bench) | ratio to absent | failed / timed out | standstill [s / run] | "
         "contacts while moving | least true separation while moving [m] | replans |",
@@ -368,7 +389,7 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
             for n, s in summ.items() if (t := s.get("tick_lateness_ms"))) + ".",
         "",
         "The same jobs replayed alone after each run, in the benchmark's process with nothing else running "
-        "(recorded with `SPADER_PLAN_RECORD`, `python -m bench.replay_plans DIR`; CPU, the least of 3, over both "
+        "(recorded with `SPADER_PLAN_RECORD`, `python -m bench.replay_plans DIR`; CPU, the least of 3, over the "
         "benches): " + "; ".join(
             f"{n}: p50 {a['p50']:.1f} ms, p90 {a['p90']:.1f} ms, p99 {a['p99']:.1f} ms, max {a['max']:.1f} ms "
             f"({a['n']} plans" + (f"; the {m['n']} replans in motion p50 {m['p50']:.1f} ms, p99 {m['p99']:.1f} ms)"
@@ -455,10 +476,10 @@ def measure(seconds: float = COLLAB_SECONDS, variants: tuple[tuple[str, int], ..
             ) -> dict[str, dict[str, dict]]:
     """Every variant under every policy; the reports by variant and policy (also written to ``out``)."""
     results = {}
-    with tqdm(total=len(variants) * len(policies), desc="collaborative runs",
-              disable=not sys.stderr.isatty()) as bar:
-        for side, seed in variants:
-            results[f"{side}-{seed}"] = run_variant(side, seed, seconds, out, policies, bar=bar)
+    chosen = [policies_on(k, policies) for k in range(len(variants))]
+    with tqdm(total=sum(len(c) for c in chosen), desc="collaborative runs", disable=not sys.stderr.isatty()) as bar:
+        for (side, seed), pols in zip(variants, chosen, strict=True):
+            results[f"{side}-{seed}"] = run_variant(side, seed, seconds, out, pols, bar=bar)
     out.mkdir(parents=True, exist_ok=True)
     (out / "collab.json").write_text(json.dumps(results, indent=1, default=float) + "\n")
     return results

@@ -1,4 +1,6 @@
-"""The collaborative benchmark: stop time by the monitored separation, and the plans replayed after a pause."""
+"""The collaborative benchmark: stop time by separation, plans replayed after a pause, where each policy runs."""
+
+import math
 
 import pytest
 
@@ -37,3 +39,21 @@ def test_the_scheduling_in_effect_is_said_once_per_kind_with_any_refusal():
     assert _scheduling([{"scheduling": fifo}, {"scheduling": fifo}]) == "loop SCHED_FIFO 20, planner SCHED_FIFO 19"
     assert _scheduling([{"scheduling": fifo}, {"scheduling": refused}]) == (
         "loop SCHED_FIFO 20, planner SCHED_FIFO 19 / loop SCHED_OTHER, planner SCHED_OTHER (SCHED_FIFO 20 refused (x))")
+
+
+def test_the_ablations_run_on_the_first_benches_and_are_compared_with_the_operator_absent_there():
+    from bench.collab import ABLATION_VARIANTS, ABSENT, POLICIES, STOP5, VARIANTS, policies_on, ratio_to_absent
+
+    assert len(VARIANTS) > ABLATION_VARIANTS
+    everywhere = {p.name for p in policies_on(len(VARIANTS) - 1)}
+    assert {p.name for p in policies_on(0)} == {p.name for p in POLICIES}
+    assert STOP5 not in everywhere and {ABSENT, "SPADER", "SSM, direct path", "stop-only"} <= everywhere
+
+    def run(mpm: float) -> dict:
+        return {"moves_per_minute": mpm}
+
+    results = {"a": {ABSENT: run(20.0), "SPADER": run(10.0), STOP5: run(15.0)},
+               "b": {ABSENT: run(30.0), "SPADER": run(12.0)}}
+    assert ratio_to_absent(results, STOP5) == 15.0 / 20.0  # bench b has no run of it
+    assert ratio_to_absent(results, "SPADER") == 11.0 / 25.0
+    assert math.isnan(ratio_to_absent(results, "nobody"))
