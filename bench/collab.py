@@ -417,6 +417,9 @@ def section(results: dict[str, dict[str, dict]], summ: dict[str, dict], seconds:
         f"{min((s['min_separation_moving_m'] for s in summ.values() if s['min_separation_moving_m'] is not None), default=float('nan')):.3f} m "  # noqa: E501
         "(goal 0.02).",
         "",
+        f"The tables below sum over the benches each policy ran on: the last two policies ran on the first "
+        f"{ABLATION_VARIANTS} of the {len(results)} only, so their seconds and stops cover less time than the others'.",
+        "",
         "Why moves failed or timed out, and the longest waits (seconds over the benches, numbers left out):",
         "",
         "| policy | failed or timed out | longest waits |",
