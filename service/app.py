@@ -36,6 +36,7 @@ from .control import (
     RejectedSample,
     Replanner,
     SystemClock,
+    WrongSource,
     auto_planner,
     scheduling,
     warm_up,
@@ -192,14 +193,19 @@ async def post_move(
     req: MoveRequest, loop: LoopDep,
     idempotency_key: Annotated[str | None, Header(max_length=128)] = None,
 ) -> MoveStatus:
-    """Start a move to the goal; returns its id at once (poll GET /v1/moves/{id}).
+    """Start a move to the goal, or to one of the alternatives; returns it at once (poll GET /v1/moves/{id}).
 
     The move is accepted whatever the cell's state; it waits, with the reason in ``reason``,
-    until the arm may move (robot state known, controller link up, fresh human data). A
-    retried request with the same ``Idempotency-Key`` header returns the move it started
-    and starts nothing new.
+    until the arm may move (robot state known, controller link up, fresh human data). With
+    ``goals`` the service chooses among them (``goal`` and ``goal_index`` say which, and may
+    change: ``switches``). A retried request with the same ``Idempotency-Key`` header returns
+    the move it started and starts nothing new. 409 when the cell takes its moves from the
+    PLC's job table (``SPADER_MOVE_SOURCE=plc``): a running job is never superseded from here.
     """
-    move = loop.controller.request_move(np.array(req.goal), idempotency_key, loop.clock.now())
+    try:
+        move = loop.controller.request_move(np.array(req.targets()), idempotency_key, loop.clock.now())
+    except WrongSource as exc:
+        raise HTTPException(409, str(exc)) from exc
     loop.react()
     return move_status(move)
 

@@ -8,7 +8,16 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from .core.arm import reach_shortfall
 from .core.envelope import DEFAULT_CLEARANCE, KEYPOINTS
@@ -168,32 +177,72 @@ class HumanUpdate(BaseModel):
         return self
 
 
+MAX_ALTERNATIVES = 16  # goals a move may offer [-]
+
+
+def _move_goal(v: list[float]) -> list[float]:
+    """A goal of a move: inside the box and within the arm's reach."""
+    v = PlanRequest._inside_box(v)
+    short = reach_shortfall(np.array(v, dtype=float))
+    if short > 0.0:
+        raise ValueError(f"is out of the arm's reach within its joint limits (by {short:.3f} m)")
+    return v
+
+
+MoveGoal = Annotated[Vec3, AfterValidator(_move_goal)]
+
+
 class MoveRequest(BaseModel):
-    """Move the tool to ``goal`` [m] around the human, replanning as the human moves."""
+    """Move the tool to ``goal`` [m], or to any one of ``goals``, around the human, replanning as the human moves.
+
+    With ``goals`` (2 to 16 alternatives) the service chooses the one it predicts to reach soonest under the
+    speed and separation monitoring, and may switch to another while the chosen one is blocked.
+    """
 
     model_config = _STRICT
 
-    goal: Vec3
+    goal: MoveGoal | None = Field(default=None, description="the goal [m]; give this or goals")
+    goals: list[MoveGoal] | None = Field(default=None, min_length=2, max_length=MAX_ALTERNATIVES,
+                                         description="2 to 16 alternative goals [m], any of which will do; give this "
+                                                     "or goal")
 
-    @field_validator("goal")
-    @classmethod
-    def _inside_box(cls, v: list[float]) -> list[float]:
-        v = PlanRequest._inside_box(v)
-        short = reach_shortfall(np.array(v, dtype=float))
-        if short > 0.0:
-            raise ValueError(f"is out of the arm's reach within its joint limits (by {short:.3f} m)")
-        return v
+    @model_validator(mode="after")
+    def _one_of(self) -> MoveRequest:
+        if (self.goal is None) == (self.goals is None):
+            raise ValueError("goal, goals: give exactly one of goal (one goal) and goals (2 to 16 alternatives)"
+                             if self.goal is None else
+                             "goal, goals: both given; give goal (one goal) or goals (alternatives), not both")
+        return self
+
+    def targets(self) -> list[list[float]]:
+        """The goals offered, one or more [m]."""
+        return [self.goal] if self.goal is not None else list(self.goals or [])
+
+
+class Switch(BaseModel):
+    """The move's goal changed: when (wall clock [s]), from and to which of ``goals`` (from 0), why."""
+
+    t: float
+    from_index: int
+    to_index: int
+    reason: str
 
 
 class MoveStatus(BaseModel):
     """State of one move: planning, waiting, moving, stopped (protective stop), done or failed.
 
-    ``reason`` says what a waiting move waits for, why a move stopped or failed.
+    ``reason`` says what a waiting move waits for, why a move stopped or failed. ``goal`` is the
+    goal chosen now, one of ``goals`` (``goal_index``, from 0); a move with one goal has it alone
+    in ``goals``. ``switches`` lists every change of the chosen goal after the arm set off.
     """
 
     id: int
     state: str
     goal: Vec3
+    goals: list[Vec3]
+    goal_index: int
+    switches: list[Switch]
+    source: Literal["http", "plc"]
     planner: str
     replans: int
     reason: str

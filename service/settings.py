@@ -50,6 +50,9 @@ class Settings(BaseSettings):
     # and separation monitoring); for comparison "ssm-direct" (the straight path, speed scaling, no replanning)
     # and "stop-only" (the straight path, a protective stop under S_p at full speed).
     motion_policy: Literal["spader", "ssm-direct", "stop-only"] = "spader"
+    # Where moves come from, one source at a time: "http" (POST /v1/moves) or "plc" (the PLC's job table, read from
+    # the tags every tick); a move from the other is refused (409 over HTTP, a reason code over the tags).
+    move_source: Literal["http", "plc"] = "http"
     ssm_human_speed_near: float = Field(default=2.0, gt=0.0, le=5.0)  # approach speed while S_p is within 0.5 m [m/s]
     ssm_stop_deceleration: float = Field(default=2.0, gt=0.0, le=20.0)  # monitored stop deceleration [m/s^2]
     ssm_intrusion: float = Field(default=DEFAULT_INTRUSION, ge=0.0, le=1.0)  # C [m]

@@ -14,7 +14,7 @@ from gateway.tags import Status
 
 from .control import ControlLoop, Move
 from .core.grid import DEFAULT_GRID
-from .schema import MoveStatus
+from .schema import MoveStatus, Switch
 
 PREVIEW_POINTS = 60  # points of the active trajectory in a live-view frame [-]
 
@@ -25,8 +25,10 @@ def _finite(x: float) -> float | None:
 
 def move_status(move: Move) -> MoveStatus:
     """The API's view of a move."""
-    return MoveStatus(id=move.id, state=move.state.value, goal=move.goal.tolist(), planner=move.planner,
-                      replans=move.replans, reason=move.reason, created=move.created, finished=move.finished)
+    return MoveStatus(id=move.id, state=move.state.value, goal=move.goal.tolist(), goals=move.goals.tolist(),
+                      goal_index=move.goal_index, switches=[Switch(**vars(s)) for s in move.switches],
+                      source=move.source.value, planner=move.planner, replans=move.replans, reason=move.reason,
+                      created=move.created, finished=move.finished)
 
 
 def _status_bits(status: int) -> dict[str, bool]:
@@ -47,6 +49,7 @@ def cell_view(loop: ControlLoop, lateness_window: float | None = None) -> dict[s
     human_age = est.age(now.mono)
     return {
         "mode": c.mode.value,
+        "move_source": c.settings.move_source,
         "last_stop_reason": c.last_stop_reason,
         "connected": loop.link.connected,
         "link": c.link.value,

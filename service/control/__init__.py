@@ -7,16 +7,15 @@ off the loop), ``plc_link`` (Modbus) and ``loop`` (read, tick, write, wait).
 """
 
 from .clock import Clock, Now, SystemClock
-from .controller import Controller, Mode, TickInputs, TickOutputs
+from .controller import Controller, Mode, TickInputs, TickOutputs, WrongSource
 from .human import HumanSample, Presence, RejectedSample
 from .loop import ControlLoop
-from .moves import Move, MoveState
+from .moves import Move, MoveState, Source, Switch
 from .plc_link import PlcLink
 from .replanner import PlannerProcess, PlanOutcome, Replanner, auto_planner, warm_up
 
 __all__ = [
     "Clock", "ControlLoop", "Controller", "HumanSample", "Mode", "Move", "MoveState", "Now", "PlanOutcome",
     "PlannerProcess", "PlcLink", "Presence", "RejectedSample", "Replanner", "SystemClock", "TickInputs", "TickOutputs",
-    "auto_planner",
-    "warm_up",
+    "Source", "Switch", "WrongSource", "auto_planner", "warm_up",
 ]

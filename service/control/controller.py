@@ -25,7 +25,9 @@ from gateway.blocks import Feedback, SetpointBlock
 from gateway.tags import CommandMode, Status
 
 from ..core.arm_plan import ArmProblem
+from ..core.choice import time_bound
 from ..core.geometry import FloatArray
+from ..core.pipeline import PlanProblem
 from ..core.separation import arm_separation
 from ..settings import Settings
 from .clock import Now
@@ -33,8 +35,8 @@ from .events import Event, EventLog
 from .follower import Pva, TrajectoryFollower
 from .human import HumanEstimate, HumanSample, HumanTracker, RejectedSample, TrackerSettings
 from .latency import LatencyBudget
-from .monitor import SsmMonitor, SsmVerdict, measured_speed
-from .moves import Move, MoveRegistry, MoveState
+from .monitor import MoveOffRule, SsmMonitor, SsmVerdict, measured_speed
+from .moves import Move, MoveRegistry, MoveState, Source
 from .plan_times import PlanTimes
 from .policy import Action, ReplanPolicy
 from .replanner import PlanContext, PlanJob, PlanOutcome
@@ -57,6 +59,10 @@ class Mode(Enum):
 
 
 WIRE_MODE = {Mode.IDLE: CommandMode.HOLD, Mode.MOVING: CommandMode.RUN, Mode.STOPPED: CommandMode.PROTECTIVE_STOP}
+
+
+class WrongSource(RuntimeError):
+    """A move from the source the cell does not take its moves from (``Settings.move_source``); nothing changed."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,16 +133,45 @@ class Controller:
         self.latency.record_arrival(est.age_on_arrival, est.received)
         return est
 
-    def request_move(self, goal: FloatArray, key: str | None, now: Now) -> Move:
-        """A move to ``goal`` [m], or the one an earlier request with the same Idempotency-Key created."""
+    def request_move(self, goals: FloatArray, key: str | None, now: Now, source: Source = Source.HTTP) -> Move:
+        """A move to ``goals`` [m] ((3,): one goal; (k, 3): any of them), or the one a request with its key made.
+
+        ``key`` is the request's Idempotency-Key. Raises ``WrongSource`` (nothing changed) when the
+        cell takes its moves from another source: one source at a time, a running job is never
+        superseded from the other. The first choice among alternatives is provisional (the soonest by
+        the time bound from where the arm is); the planner chooses when the move starts.
+        """
+        if source.value != self.settings.move_source:
+            raise WrongSource(f"move_source: the cell takes its moves from {self.settings.move_source}, not from "
+                              f"{source.value} (SPADER_MOVE_SOURCE)")
         earlier = self.moves.by_key(key)
         if earlier is not None:
             return earlier
-        move, old = self.moves.create(np.asarray(goal, dtype=float), key, now.wall)
+        goals = np.asarray(goals, dtype=float).reshape(-1, 3)
+        move, old = self.moves.create(goals, key, now.wall, source, self._provisional(goals))
         if old is not None:
             self.moves.finish(old, MoveState.FAILED, f"superseded by move {move.id}", now.wall)
         self.generation += 1  # a plan in flight was for the old move
         self.policy.new_move()
+        return move
+
+    def _provisional(self, goals: FloatArray) -> int:
+        """The goal to show until the planner has chosen: the soonest by the time bound from the commanded point."""
+        if len(goals) == 1 or self.commanded is None:
+            return 0
+        here = np.clip(self.commanded[0], self.settings.box_lo, self.settings.box_hi)
+        problem = PlanProblem(here, goals[0])
+        return int(np.argmin([time_bound(problem, g) for g in goals]))
+
+    def cancel_move(self, reason: str, now: Now) -> Move | None:
+        """End the active move as failed (``reason``): a moving arm stops where it is (a protective stop)."""
+        move = self.moves.active
+        if move is None:
+            return None
+        if self.mode is Mode.MOVING:
+            self._protective_stop(reason, now)
+        self.moves.finish(move, MoveState.FAILED, reason, now.wall)
+        self.generation += 1
         return move
 
     def operator_stop(self, now: Now) -> None:
@@ -196,7 +231,7 @@ class Controller:
         if self._in_flight is None:
             if self.mode is Mode.MOVING:
                 job = self.policy.in_motion(self.moves.active, self.follower, est, self.generation, now, self._braking,
-                                            self._arm_problem)
+                                            self._arm_problem, fb.joints)
             else:
                 job = self._start(now, human_problem)
         if job is not None:
@@ -253,8 +288,10 @@ class Controller:
             return None
         assert self.commanded is not None
         fb = self.robot.feedback
+        assert self.verdict is not None
         return self.policy.from_rest(move, self.commanded[0], self.tracker.estimate, self.generation, now,
-                                     self._arm_problem, fb.joints if fb is not None else None, self._move_off)
+                                     self._arm_problem, fb.joints if fb is not None else None,
+                                     MoveOffRule(self.monitor, self.verdict))
 
     def _move_off(self, direction: FloatArray | None, peak_speed: float = np.inf) -> str | None:
         """Why a standing arm may not move off along ``direction`` [m] (None: a retreat) at up to ``peak_speed``."""
@@ -279,6 +316,8 @@ class Controller:
         elif d.action is Action.WAIT:
             if move is not None and current:
                 self.moves.wait(d.reason)
+                if d.index is not None and not move.committed:
+                    move.choose(d.index, "", now.wall)  # the planner's choice so far: no switch, the arm stands
         elif d.action is Action.BRAKE:
             self._braking = d.reason
         elif d.action in (Action.START, Action.SWITCH):
@@ -289,6 +328,15 @@ class Controller:
                 self.mode = Mode.MOVING
             else:
                 self.follower.schedule(traj, ctx.tau_switch or 0.0, d.arm)
+            if d.index is not None:  # a choice among the move's goals: a change of a committed move's is a switch
+                switch = move.choose(d.index, d.switch or "chosen again", now.wall)
+                if switch is not None:
+                    self.log.add(Event(now.wall, "switch", np.asarray(ctx.start if ctx.start is not None else
+                                                                      outcome.job.problem.start).tolist(),
+                                       f"goal {switch.from_index} -> {switch.to_index}: {switch.reason}",
+                                       result.planner, result.waypoints.tolist(), self.tracker.estimate.as_dict()))
+                    log.info("switch (%s): goal %d -> %d: %s", ctx.purpose, switch.from_index, switch.to_index,
+                             switch.reason)
             first = self.moves.moving(move, result.planner)
             self._braking, self._traj_move = None, move.id
             self.generation += 1

@@ -30,8 +30,8 @@ from ..core.ssm import (
 from ..core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
 from .human import HumanEstimate
 
-__all__ = ["CRAWL_SPEED", "CREEP_SPEED", "RESUME_FACTOR", "SsmMonitor", "SsmVerdict", "measured_speed",
-           "share_towards"]
+__all__ = ["CRAWL_SPEED", "CREEP_SPEED", "RESUME_FACTOR", "MoveOffRule", "SsmMonitor", "SsmVerdict",
+           "measured_speed", "share_towards"]
 
 RESUME_FACTOR = 2.0  # a standing arm moves off only if allowed this many times the speed it would stop under [-]
 
@@ -199,3 +199,19 @@ class SsmMonitor:
         down = self.params.stop_deceleration / v_traj * dt
         up = DEFAULT_MAX_ACCELERATION / v_traj * dt
         return float(min(max(target, override - down, 0.0), override + up, 1.0)), None
+
+
+@dataclass(frozen=True, eq=False)
+class MoveOffRule:
+    """The monitor's move-off rule for one verdict, as a callable a plan job carries to the planner (it pickles).
+
+    ``rule(direction, peak_speed)`` is ``SsmMonitor.move_off_refusal``: why a standing arm may not
+    move off along ``direction`` [m] at up to ``peak_speed`` [m/s], or None.
+    """
+
+    monitor: SsmMonitor
+    verdict: SsmVerdict
+
+    def __call__(self, direction: FloatArray | None, peak_speed: float = np.inf) -> str | None:
+        """Why the arm may not move off that way, or None."""
+        return self.monitor.move_off_refusal(self.verdict, direction, peak_speed)

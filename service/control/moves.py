@@ -1,11 +1,18 @@
-"""The moves the service was asked for: ids, idempotency keys and each move's state."""
+"""The moves the service was asked for: ids, idempotency keys, each move's state and the goal it has chosen.
+
+A move has one goal or several alternatives, any of which will do (``core.choice`` chooses). Its
+``goal`` is the current choice. The first choice is provisional until the arm sets off towards
+it; every change of goal after that is a ``Switch``, with its reason.
+"""
 
 from __future__ import annotations
 
 import itertools
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
+
+import numpy as np
 
 from ..core.geometry import FloatArray
 
@@ -28,18 +35,58 @@ class MoveState(Enum):
         return self in (MoveState.DONE, MoveState.FAILED)
 
 
+class Source(Enum):
+    """Where moves come from: the HTTP API or the PLC's job table (one at a time: ``Settings.move_source``)."""
+
+    HTTP = "http"
+    PLC = "plc"
+
+
+@dataclass(frozen=True)
+class Switch:
+    """The move's goal changed from ``from_index`` to ``to_index`` at ``t`` (wall clock [s]), for ``reason``."""
+
+    t: float
+    from_index: int
+    to_index: int
+    reason: str
+
+
 @dataclass(eq=False)
 class Move:
-    """One commanded move to ``goal`` [m] and what happened to it; times on the wall clock [s]."""
+    """One commanded move to one of ``goals`` (k, 3) [m] and what happened to it; times on the wall clock [s]."""
 
     id: int
-    goal: FloatArray
+    goals: FloatArray
     created: float
+    source: Source = Source.HTTP
+    goal_index: int = 0  # the current choice
     state: MoveState = MoveState.PLANNING
     planner: str = "none"
     reason: str = ""
     replans: int = 0
     finished: float | None = None
+    committed: bool = False  # the arm has set off towards the choice: a change of goal from now on is a switch
+    switches: list[Switch] = field(default_factory=list)
+
+    @property
+    def goal(self) -> FloatArray:
+        """The goal chosen now [m]."""
+        return np.asarray(self.goals[self.goal_index])
+
+    @property
+    def alternatives(self) -> bool:
+        """True for a move with more than one goal to choose from."""
+        return len(self.goals) > 1
+
+    def choose(self, index: int, reason: str, wall: float) -> Switch | None:
+        """Take goal ``index`` as the choice; the ``Switch`` when it changes a committed move's goal."""
+        old, self.goal_index = self.goal_index, int(index)
+        if old == index or not self.committed:
+            return None
+        switch = Switch(wall, old, int(index), reason)
+        self.switches.append(switch)
+        return switch
 
 
 class MoveRegistry:
@@ -59,9 +106,10 @@ class MoveRegistry:
         """The move an earlier request with this Idempotency-Key created."""
         return self._moves.get(self._keys[key]) if key is not None and key in self._keys else None
 
-    def create(self, goal: FloatArray, key: str | None, wall: float) -> tuple[Move, Move | None]:
-        """A new active move, and the one it supersedes (still active until now)."""
-        move = Move(next(self._ids), goal, wall)
+    def create(self, goals: FloatArray, key: str | None, wall: float, source: Source = Source.HTTP,
+               first: int = 0) -> tuple[Move, Move | None]:
+        """A new active move to one of ``goals`` (k, 3) [m] (``first`` chosen for now), and the one it supersedes."""
+        move = Move(next(self._ids), np.asarray(goals, dtype=float).reshape(-1, 3), wall, source, int(first))
         old = self.active
         self._moves[move.id] = move
         if key is not None:
@@ -88,7 +136,7 @@ class MoveRegistry:
     def moving(move: Move, planner: str) -> bool:
         """``move`` follows a new trajectory made by ``planner``; True when it is its first (a plan, not a replan)."""
         first = move.state in (MoveState.PLANNING, MoveState.WAITING)
-        move.state, move.planner, move.reason = MoveState.MOVING, planner, ""
+        move.state, move.planner, move.reason, move.committed = MoveState.MOVING, planner, "", True
         if not first:
             move.replans += 1
         return first

@@ -6,6 +6,11 @@ plan starts a few ticks ahead, from the trajectory's own (unscaled) state there,
 switch is continuous whatever the speed override is. A detour is tried for a shortcut now
 and then (paper Fig. 15). At rest, a start is tried at most every 50 ms, and a failed one
 again only when the human data has changed or half a second has passed.
+
+A move with alternatives is planned as a choice (``core.choice``): from rest every start
+chooses again (the current goal kept unless it is blocked, has no plan that may start, or is
+much slower), and in motion a new human estimate that blocks the current goal asks for a choice
+ahead on the trajectory, which switches to another goal only with a verified plan to it.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import numpy as np
 
 from ..core.arm import ArmPath
 from ..core.arm_plan import ArmProblem
+from ..core.choice import STOPS_AT_ONCE, MoveOff, blocking, initial_direction
 from ..core.envelope import Envelope
 from ..core.geometry import FloatArray
 from ..core.pipeline import PlanProblem
@@ -36,7 +42,6 @@ SHORTCUT_MARGIN = 0.03  # extra clearance a shortcut must keep [m]
 SHORTCUT_GAIN = 0.3  # a shorter trajectory is adopted when it arrives this much earlier [s]
 SHORTCUT_MIN_LEFT = 0.5  # no shortcut is tried with less than this left of the trajectory [s]
 START_INTERVAL = 0.1  # starts from rest are tried at most this often [s]
-STOPS_AT_ONCE = 0.3  # a plan from rest the monitor is predicted to stop within this of its start is not taken [s]
 RETRY_PERIOD = 0.5  # a failed start is tried again this often when the human data has not changed [s]
 START_SLACK = 0.005  # a plan from nearer than the clearance keeps this less than the start's distance [m]
 REPLAN_BACKOFF = 0.1  # after a failed replan that left the path clear, the next is tried this much later [s]
@@ -62,17 +67,12 @@ class Decision:
     reason: str = ""
     trajectory: Trajectory | None = None
     arm: ArmPath | None = None
+    index: int | None = None  # a choice's goal (a move with alternatives)
+    switch: str = ""  # ... and why it replaces the current one
 
 
 #: Builds the whole-arm part of a job from the joints [rad] and posture [rad] the arm starts with.
 ArmFactory = Callable[[FloatArray, FloatArray], ArmProblem]
-
-
-def initial_direction(traj: Trajectory) -> FloatArray:
-    """Where a trajectory from rest heads first: its displacement over the first 0.2 s [m]."""
-    p0, _, _ = traj.at_time(0.0)
-    p1, _, _ = traj.at_time(min(0.2, traj.duration))
-    return np.asarray(p1 - p0)
 
 
 class ReplanPolicy:
@@ -107,20 +107,25 @@ class ReplanPolicy:
                            start_acceleration=np.zeros(3) if a is None else a)
 
     def _job(self, ctx: PlanContext, problem: PlanProblem, arm: ArmFactory | None, seed: FloatArray | None,
-             posture: FloatArray | None) -> PlanJob:
+             posture: FloatArray | None, move: Move | None = None, move_off: MoveOff | None = None) -> PlanJob:
+        """The job for ``problem``; for a ``move`` with alternatives, a choice among its goals."""
+        whole = arm(seed, posture) if arm is not None and seed is not None and posture is not None else None
+        if move is not None and move.alternatives and whole is not None:
+            return PlanJob(ctx, problem, whole, strategy="direct" if self.fixed_path else "auto", goals=move.goals,
+                           current=move.goal_index if move.committed else None, move_off=move_off)
         if self.fixed_path:
             return PlanJob(ctx, problem, strategy="direct")
-        whole = arm(seed, posture) if arm is not None and seed is not None and posture is not None else None
         return PlanJob(ctx, problem, whole)
 
     def from_rest(self, move: Move, start: FloatArray, est: HumanEstimate, generation: int, now: Now,
                   arm: ArmFactory | None = None, joints: FloatArray | None = None,
-                  move_off: Callable[[FloatArray, float], str | None] | None = None) -> PlanJob | None:
+                  move_off: MoveOff | None = None) -> PlanJob | None:
         """A plan for ``move`` from the standing arm at ``start`` [m], unless one was tried too recently.
 
         Whole-arm with ``arm``, from the arm's ``joints`` [rad] (its posture too, at rest). A plan
         the monitor refused (``move_off``) is not made again until the monitor would let that one
         move off, or ``RETRY_PERIOD`` has passed: the arm waits without planning at every update.
+        A move with alternatives is a choice among them, the monitor's rule going with the job.
         """
         since = now.mono - self._last_start
         if since < START_INTERVAL or (self._start_failed and est.version == self._start_version
@@ -132,27 +137,37 @@ class ReplanPolicy:
         self._last_start, self._start_version, self._refused = now.mono, est.version, None
         purpose = "new move" if move.state in (MoveState.PLANNING, MoveState.WAITING) else "resume"
         ctx = PlanContext(move.id, generation, purpose, now.mono, start=np.array(start, dtype=float))
-        return self._job(ctx, self._problem(start, move.goal, est), arm, joints, joints)
+        return self._job(ctx, self._problem(start, move.goal, est), arm, joints, joints, move, move_off)
 
     def new_move(self) -> None:
         """A new move is tried at once, whatever was tried before."""
         self._last_start, self._start_failed, self._refused = -np.inf, False, None
 
     def in_motion(self, move: Move | None, follower: TrajectoryFollower, est: HumanEstimate, generation: int,
-                  now: Now, braking: str | None, arm: ArmFactory | None = None) -> PlanJob | None:
-        """A replan ahead on the trajectory when the human is in the way, a new move, or a shortcut; else None.
+                  now: Now, braking: str | None, arm: ArmFactory | None = None,
+                  joints: FloatArray | None = None) -> PlanJob | None:
+        """A replan ahead when the human is in the way, a new move, a shortcut, or a blocked goal; else None.
 
-        A fixed-path policy replans only for a new move.
+        A blocked goal: the operator blocks the goal of a move with alternatives, and another may be
+        chosen. ``joints`` [rad]: the arm's as fed back, where the trajectory has no arm planned along it. A
+        fixed-path policy replans only for a new move or a blocked goal.
         """
         if move is None or follower.switch_pending:
             return None
         purpose = None
-        if est.version != self._checked_version and not self.fixed_path and now.mono >= self._replan_after:
+        new_sample = est.version != self._checked_version and now.mono >= self._replan_after
+        if new_sample:
             self._checked_version = est.version
+        if new_sample and not self.fixed_path:
             rest = follower.remaining_points(CHECK_PERIOD)
             blocked = len(rest) > 0 and float(np.min(est.predicted.distance(rest))) < self.settings.clearance
             if blocked or braking is not None:
                 purpose = "human update"
+        here = follower.joints_at(follower.tau)
+        here = joints if here is None else here
+        if purpose is None and new_sample and move.alternatives and arm is not None and here is not None and \
+                blocking(move.goal, arm(here, here)):
+            purpose = "goal blocked"
         if purpose is None and move.state is MoveState.PLANNING:
             purpose = "new move"
         shortcut_due = now.mono - self._last_shortcut >= SHORTCUT_PERIOD
@@ -168,8 +183,9 @@ class ReplanPolicy:
         ctx = PlanContext(move.id, generation, purpose, now.mono, traj_id=follower.traj_id, tau_switch=tau)
         problem = self._problem(p, move.goal, est, SHORTCUT_MARGIN if purpose == "shortcut" else 0.0, v, a)
         seed = follower.joints_at(tau)
-        posture = follower.arm.schedule.at(tau) if follower.arm is not None else None
-        job = self._job(ctx, problem, arm, seed, posture)
+        seed = joints if seed is None else seed
+        posture = follower.arm.schedule.at(tau) if follower.arm is not None else seed
+        job = self._job(ctx, problem, arm, seed, posture, None if purpose == "shortcut" else move)
         if purpose == "shortcut" and job.arm is not None:
             # a shortcut is the direct way or nothing: the detours' time law from a moving start is the costly part
             # of a plan (measured: 90 to 240 ms with them, 30 ms without), and a detour is no shortcut
@@ -200,7 +216,9 @@ class ReplanPolicy:
         if not current or result is None:
             return Decision(Action.DROP)
         traj = result.trajectory
-        path = getattr(result, "path", None)
+        # A program without planning follows its straight move with no arm plan (the PLC keeps its own posture).
+        path = None if self.fixed_path else getattr(result, "path", None)
+        index, switch = getattr(result, "index", None), getattr(result, "switch", "")
         if ctx.from_rest:
             why = None if traj is None else move_off(initial_direction(traj), traj.peaks()[0])
             if why is not None and traj is not None:
@@ -211,10 +229,12 @@ class ReplanPolicy:
             if why is None and speed is not None and speed.stops_at is not None and speed.stops_at < STOPS_AT_ONCE:
                 why = f"the monitor would stop it at once (a standstill predicted {speed.stops_at:.2f} s in)"
             self._start_failed = why is not None
-            return Decision(Action.WAIT, why) if why is not None else Decision(Action.START, trajectory=traj, arm=path)
+            if why is not None:
+                return Decision(Action.WAIT, why, index=index)
+            return Decision(Action.START, trajectory=traj, arm=path, index=index, switch=switch)
         if traj is None:
-            if ctx.purpose == "shortcut":
-                return Decision(Action.DROP)
+            if ctx.purpose in ("shortcut", "goal blocked"):
+                return Decision(Action.DROP)  # the way on is the one it was: no other goal to switch to now
             if measured is not None and not self._way_blocked(follower, measured):
                 self._replan_after = now + REPLAN_BACKOFF
                 return Decision(Action.DROP, f"no safe trajectory: {result.reason}; the way on is clear")
@@ -222,7 +242,9 @@ class ReplanPolicy:
         if ctx.purpose == "shortcut" and follower.traj is not None and ctx.tau_switch is not None and \
                 traj.duration >= follower.traj.duration - ctx.tau_switch - SHORTCUT_GAIN:
             return Decision(Action.DROP)  # a shortcut is taken only if it arrives SHORTCUT_GAIN earlier
+        if ctx.purpose == "goal blocked" and index == outcome.job.current:
+            return Decision(Action.DROP)  # no other goal is predicted sooner with a verified plan: go on
         if ctx.tau_switch is None or follower.tau > ctx.tau_switch:
             self._checked_version = -1  # check the trajectory against the human again at the next tick
             return Decision(Action.RETRY)
-        return Decision(Action.SWITCH, trajectory=traj, arm=path)
+        return Decision(Action.SWITCH, trajectory=traj, arm=path, index=index, switch=switch)

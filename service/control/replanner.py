@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..core.arm_plan import ArmPlan, ArmProblem, plan_arm
+from ..core.choice import Choice, MoveOff, choose
 from ..core.geometry import FloatArray
 from ..core.pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 from . import scheduling
@@ -65,12 +66,20 @@ class PlanContext:
 
 @dataclass(frozen=True, eq=False)
 class PlanJob:
-    """A planning problem and its context; with ``arm``, planned and verified whole-arm (``core.arm_plan``)."""
+    """A planning problem and its context; with ``arm``, planned and verified whole-arm (``core.arm_plan``).
+
+    With ``goals`` (and ``arm``), the planner chooses one of them (``core.choice``): ``problem.goal``
+    is then the current choice, ``current`` its index when re-choosing, ``move_off`` the monitor's
+    rule for a standing arm.
+    """
 
     context: PlanContext
     problem: PlanProblem
     arm: ArmProblem | None = None
-    strategy: str = "auto"  # the tool planner's strategy when not whole-arm
+    strategy: str = "auto"  # the tool planner's strategy when not whole-arm; "direct" with goals: no planning
+    goals: FloatArray | None = None  # (k, 3) [m]
+    current: int | None = None
+    move_off: MoveOff | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +87,7 @@ class PlanOutcome:
     """A finished job: its result, or the error the planner raised; how long it took [s], and in the planner [s]."""
 
     job: PlanJob
-    result: PlanResult | ArmPlan | None
+    result: PlanResult | ArmPlan | Choice | None
     error: str | None = None
     seconds: float = 0.0  # from the job's start to its result, the worker thread's scheduling included
     compute: float = 0.0  # in the planner itself, wall clock (its preemption by other processes included) [s]
@@ -86,7 +95,7 @@ class PlanOutcome:
     way_there: float = 0.0  # from the job's start to the planner's (the pipe and the planner's wake-up) [s]
 
 
-Planner = Callable[[PlanJob], "PlanResult | ArmPlan"]
+Planner = Callable[[PlanJob], "PlanResult | ArmPlan | Choice"]
 
 
 def auto_planner(model: WaypointProposer | None) -> Planner:
@@ -95,7 +104,10 @@ def auto_planner(model: WaypointProposer | None) -> Planner:
     Whole-arm (``plan_arm``) when the job says so, else the tool's ``strategy``.
     """
 
-    def run(job: PlanJob) -> PlanResult | ArmPlan:
+    def run(job: PlanJob) -> PlanResult | ArmPlan | Choice:
+        if job.goals is not None and job.arm is not None:
+            return choose(job.problem, job.goals, job.arm, model, job.current, direct_only=job.strategy == "direct",
+                          move_off=job.move_off)
         if job.arm is not None:
             return plan_arm(job.problem, job.arm, model)
         return plan(job.problem, job.strategy, model)
@@ -170,7 +182,7 @@ def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_p
 class Timed(NamedTuple):
     """A job's result, the seconds it took in the planner (wall clock), the CPU seconds of them, and when it began."""
 
-    result: PlanResult | ArmPlan
+    result: PlanResult | ArmPlan | Choice
     seconds: float
     cpu: float
     began: float  # ``time.perf_counter`` when the planner began it: one clock with the service's (CLOCK_MONOTONIC)

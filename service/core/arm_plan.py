@@ -146,7 +146,7 @@ def _first_proposals(proposer: WaypointProposer | None) -> WaypointProposer | No
     return lambda problem: itertools.islice(proposer(problem), DETOUR_PROPOSALS)
 
 
-def _progress(c: tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]) -> tuple[float, float]:
+def progress(c: tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]) -> tuple[float, float]:
     """Sort key: finite predicted time first and shortest; then, for plans that stop, the farthest stop."""
     cand = c[0]
     if np.isfinite(cand.predicted):
@@ -154,9 +154,32 @@ def _progress(c: tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]) -> tupl
     return (1.0, -(cand.stops_at or 0.0) / max(cand.duration, 1e-9))
 
 
+#: A judged candidate before its certification: what it was judged as, its tool plan, arm and predicted speed.
+Judged = tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]
+
+
+@dataclass(frozen=True, eq=False)
+class Judgement:
+    """Every candidate of one problem as judged (the judged ones not yet certified between samples)."""
+
+    judged: list[Judged]  # ranked by ``progress``, best first
+    rejected: list[Candidate]
+    first: PlanResult | None  # the first candidate's tool plan (its reason when nothing planned)
+
+    @property
+    def best(self) -> Judged | None:
+        """The candidate predicted to arrive soonest (not yet certified), if any."""
+        return self.judged[0] if self.judged else None
+
+
 def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer | None = None) -> ArmPlan:
     """The candidate that reaches the goal soonest under the monitor, tool and whole arm verified."""
-    judged: list[tuple[Candidate, PlanResult, ArmPath, SpeedPrediction]] = []
+    return certify_best(judge_arm(problem, arm, proposer), arm)
+
+
+def judge_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer | None = None) -> Judgement:
+    """Plan and judge the candidates of ``problem`` (the module docstring's rules), none yet certified."""
+    judged: list[Judged] = []
     rejected: list[Candidate] = []
     first: PlanResult | None = None
     seen: list[bytes] = []
@@ -228,10 +251,40 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
                                  ""), result, path, speed))
         if speed.stops_at is None and speed.duration <= traj.duration * (1.0 + DETOUR_WORTH):
             break  # the monitor will hardly slow this one: a detour, longer, would not arrive sooner
-    judged.sort(key=_progress)
+    judged.sort(key=progress)
+    return Judgement(judged, rejected, first)
+
+
+def judge_direct(problem: PlanProblem, arm: ArmProblem) -> Judgement:
+    """The straight move to the goal as a program without planning would run it, judged under the monitor.
+
+    No path around the person and no posture: the tool's straight trajectory (planned against
+    ``problem``'s envelope, which a fixed-path program leaves empty), the arm along it as the PLC's
+    IK holds the posture it starts in, and the override the monitor will set along it (``arm.body``).
+    Its links are not kept from the person: the monitor stops it where it must. Only an unreachable
+    path is refused.
+    """
+    result = plan(problem, "direct")
+    if not result.ok or result.trajectory is None:
+        return Judgement([], [Candidate(0.0, "none", 0.0, float("inf"), None, float("-inf"),
+                                        f"no plan: {result.reason}")], result)
+    traj = result.trajectory
+    path = predict(traj, arm.seed, PostureSchedule(arm.posture, arm.posture, traj.duration), arm.body, certify=False)
+    if not path.reachable:
+        return Judgement([], [Candidate(0.0, result.planner, traj.duration, float("inf"), None, path.bound,
+                                        "unreachable")], result)
+    speed = predict_speed(traj, path, arm.body, arm.reaction_time, arm.sensing_z, arm.params, arm.band,
+                          arm.measured_speed)
+    cand = Candidate(0.0, result.planner, traj.duration, speed.duration, speed.stops_at, path.bound, "")
+    return Judgement([(cand, result, replace(path, certified=True), speed)], [], result)
+
+
+def certify_best(j: Judgement, arm: ArmProblem) -> ArmPlan:
+    """The best of ``j``'s candidates whose whole arm certifies between the samples too; nothing unverified wins."""
     ranked: list[Candidate] = []
+    rejected = list(j.rejected)
     best = None
-    for cand, result, path, speed in judged:  # the fastest whose whole arm certifies between the samples too
+    for cand, result, path, speed in j.judged:  # the fastest whose whole arm certifies between the samples too
         if best is not None:
             ranked.append(replace(cand, verdict="slower"))
             continue
@@ -243,6 +296,7 @@ def plan_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer |
         best = (replace(cand, link_bound=path.bound, verdict="chosen"), result, path, speed)
         ranked.append(best[0])
     if best is None:
+        first = j.first
         return ArmPlan(first if first is not None and not first.ok else _failed(first), None, None,
                        tuple(rejected))
     return ArmPlan(best[1], best[2], best[3], tuple(ranked + rejected))

@@ -112,6 +112,38 @@ def test_a_move_without_a_controller_waits_and_says_why(server):
         assert "spader_ticks" in c.get("/metrics").text
 
 
+def test_a_move_with_alternatives_is_validated_goal_by_goal_and_reads_as_one_goal(server):
+    with _client(server) as c:
+        goals = [[0.5, 0.4, 0.3], [0.1, 0.12, 0.3], [0.45, 0.12, 0.45]]
+        r = c.post("/v1/moves", json={"goals": goals}, headers={"Idempotency-Key": "alt-1"})
+        assert r.status_code == 201, r.text
+        move = r.json()
+        assert move["goals"] == goals and move["goal"] == goals[move["goal_index"]] and move["switches"] == []
+        assert move["source"] == "http"
+        assert c.post("/v1/moves", json={"goals": goals}, headers={"Idempotency-Key": "alt-1"}).json()["id"] == \
+            move["id"]
+        one = c.post("/v1/moves", json={"goal": goals[0]}).json()
+        assert one["goals"] == [goals[0]] and one["goal_index"] == 0 and one["goal"] == goals[0]
+        assert c.get(f"/v1/moves/{move['id']}").json()["state"] == "failed"  # superseded, as a single goal is
+        for body, named in (({"goal": goals[0], "goals": goals}, "goal, goals"), ({}, "goal, goals"),
+                            ({"goals": [goals[0]]}, "goals"), ({"goals": [goals[0]] * 17}, "goals"),
+                            ({"goals": [goals[0], [0.9, 0.4, 0.3]]}, "goals.1"),
+                            ({"goals": [goals[0], [0.1, 0.1]]}, "goals.1")):
+            bad = c.post("/v1/moves", json=body)
+            assert bad.status_code == 422 and named in bad.json()["error"], (body, bad.text)
+        assert c.get("/v1/cell").json()["move_source"] == "http"
+
+
+def test_a_cell_in_plc_job_mode_refuses_moves_over_http_with_409():
+    port = free_port()
+    with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), "--no-model", port=port,
+                        env={"SPADER_MOVE_SOURCE": "plc"}), _client(f"http://127.0.0.1:{port}") as c:
+        r = c.post("/v1/moves", json={"goals": [[0.5, 0.4, 0.3], [0.1, 0.12, 0.3]]})
+        assert r.status_code == 409 and r.json()["error"].startswith("move_source:"), r.text
+        assert c.get("/v1/cell").json()["move_source"] == "plc" and c.get("/v1/cell").json()["move"] is None
+        assert c.post("/v1/stop").status_code == 200  # an operator's stop is taken from anywhere
+
+
 def test_presence_false_contradicting_keypoints_is_422(server):
     with _client(server) as c:
         for body in ({"present": False, "human": HUMAN}, {"present": False, "nodes": {}}):
