@@ -1,8 +1,10 @@
-"""The two blocks that cross the Modbus link as small typed objects, built and parsed here only.
+"""The blocks that cross the Modbus link as small typed objects, built and parsed here only.
 
 ``SetpointBlock`` is what the service writes (holding registers 0..), ``Feedback`` what the
-PLC emulator writes and every client reads (input registers 0..). SI units; the tag map
-and the codec (``gateway.tags``, ``gateway.codec``) fix the registers and the wire units.
+PLC emulator writes and every client reads (input registers 0..); ``JobRequest`` is what the
+PLC's production writes to the job table (holding registers 200..), ``JobStatus`` the service's
+answer (300..). SI units; the tag map and the codec (``gateway.tags``, ``gateway.codec``) fix the
+registers and the wire units.
 """
 
 from __future__ import annotations
@@ -14,7 +16,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import codec
-from .tags import CommandMode, Status
+from .tags import (
+    JOB_STATUS_TAGS,
+    JOB_TAGS,
+    MAX_JOB_GOALS,
+    CommandMode,
+    JobCommand,
+    JobReason,
+    JobState,
+    MoveSource,
+    Status,
+)
 
 Vec = NDArray[np.float64]
 _ZERO = np.zeros(3)
@@ -106,3 +118,74 @@ class Feedback:
         return cls(int(v["scan_counter"]), Status(int(v["status"]) & sum(Status)), int(v["applied_seq"]),
                    int(v["fault_code"]), _vec([v[f"tool_{a}"] for a in "xyz"]),
                    np.array([v[f"q{j}"] for j in range(1, 8)]))
+
+
+@dataclass(frozen=True, eq=False)
+class JobRequest:
+    """The PLC's request: a sequence, a command (``JobCommand``'s value) and its candidate goals (k, 3) [m].
+
+    ``command`` is the raw value on the wire (an unknown one is the service's to refuse), ``goals``
+    the first ``job_count`` candidates (a count outside 1..8 gives what the wire holds, and
+    ``count`` says what was asked).
+    """
+
+    seq: int
+    command: int
+    goals: Vec = field(default_factory=lambda: np.zeros((0, 3)))
+    count: int = 0
+
+    def registers(self) -> list[int]:
+        """The job block's registers (unused candidates written as 0)."""
+        v = {"job_seq": float(self.seq & 0xFFFF), "job_command": float(self.command),
+             "job_count": float(self.count if self.count else len(self.goals))}
+        goals = np.asarray(self.goals, dtype=float).reshape(-1, 3)
+        for k in range(1, MAX_JOB_GOALS + 1):
+            g = goals[k - 1] if k <= len(goals) else np.zeros(3)
+            v.update({f"job_goal{k}_{a}": float(g[i]) for i, a in enumerate("xyz")})
+        return codec.encode_block(JOB_TAGS, v)
+
+    @classmethod
+    def from_registers(cls, regs: list[int]) -> JobRequest:
+        """Parse the job block."""
+        v = codec.decode_block(JOB_TAGS, regs)
+        count = int(v["job_count"])
+        n = min(max(count, 0), MAX_JOB_GOALS)
+        goals = np.array([[v[f"job_goal{k}_{a}"] for a in "xyz"] for k in range(1, n + 1)]).reshape(-1, 3)
+        return cls(int(v["job_seq"]), int(v["job_command"]), goals, count)
+
+    @property
+    def known_command(self) -> JobCommand | None:
+        """The command, or None when the wire holds a value the table does not know."""
+        return JobCommand(self.command) if self.command in JobCommand._value2member_map_ else None
+
+
+@dataclass(frozen=True)
+class JobStatus:
+    """The service's answer: the sequence taken, the job's state and reason, the candidate chosen (1-based, 0 none)."""
+
+    taken_seq: int = 0
+    state: JobState = JobState.IDLE
+    reason: JobReason = JobReason.NONE
+    chosen: int = 0
+    switches: int = 0
+    move_id: int = 0
+    source: MoveSource = MoveSource.UNKNOWN
+
+    def registers(self) -> list[int]:
+        """The job-status block's registers."""
+        return codec.encode_block(JOB_STATUS_TAGS, {
+            "job_taken_seq": float(self.taken_seq & 0xFFFF), "job_state": float(int(self.state)),
+            "job_reason": float(int(self.reason)), "job_chosen": float(self.chosen),
+            "job_switches": float(min(self.switches, 0xFFFF)), "job_move_id": float(self.move_id & 0xFFFF),
+            "move_source": float(int(self.source))})
+
+    @classmethod
+    def from_registers(cls, regs: list[int]) -> JobStatus:
+        """Parse the job-status block (unknown codes read as OTHER, an unknown state as FAILED)."""
+        v = codec.decode_block(JOB_STATUS_TAGS, regs)
+        state, reason, source = int(v["job_state"]), int(v["job_reason"]), int(v["move_source"])
+        return cls(int(v["job_taken_seq"]),
+                   JobState(state) if state in JobState._value2member_map_ else JobState.FAILED,
+                   JobReason(reason) if reason in JobReason._value2member_map_ else JobReason.OTHER,
+                   int(v["job_chosen"]), int(v["job_switches"]), int(v["job_move_id"]),
+                   MoveSource(source) if source in MoveSource._value2member_map_ else MoveSource.UNKNOWN)

@@ -1,9 +1,10 @@
 """`spader gateway`: the Modbus/TCP server emulating the APAX controller's tag memory.
 
 Memory comes from the tag map (``gateway.tags``) as a pymodbus 3.16 ``SimDevice``.
-Writes are allowed per block by peer address: the setpoint block only from the
-service's addresses, the feedback block only from the PLC emulator's; any other write
-gets exception 2 (illegal data address) and changes nothing. Reads are open. The
+Writes are allowed per block by peer address: the setpoint and job-status blocks only from
+the service's addresses, the feedback and job blocks only from the PLC's; any other write
+(or one that spans two blocks) gets exception 2 (illegal data address) and changes nothing.
+Reads are open. The
 feedback the PLC writes to holding registers 100.. is mirrored into input registers 0..,
 which the gateway's action is the only writer of.
 
@@ -95,10 +96,12 @@ class TagMemory:
     def writer_of(self, address: int, count: int) -> frozenset[str] | None:
         """Peers allowed to write holding registers [address, address + count), None if no block owns them all."""
         end = address + count
-        if address >= tags.SETPOINT_HR and end <= tags.SETPOINT_HR + tags.SETPOINT_COUNT:
-            return self.service_peers
-        if address >= tags.FEEDBACK_HR and end <= tags.FEEDBACK_HR + tags.FEEDBACK_COUNT:
-            return self.plc_peers
+        for base, size, peers in ((tags.SETPOINT_HR, tags.SETPOINT_COUNT, self.service_peers),
+                                  (tags.FEEDBACK_HR, tags.FEEDBACK_COUNT, self.plc_peers),
+                                  (tags.JOB_HR, tags.JOB_COUNT, self.plc_peers),
+                                  (tags.JOB_STATUS_HR, tags.JOB_STATUS_COUNT, self.service_peers)):
+            if address >= base and end <= base + size:
+                return peers
         return None
 
     async def action(
@@ -113,7 +116,7 @@ class TagMemory:
                 self.refused += 1
                 log.warning("refused write fc=%d address=%d count=%d from %s", func_code, address, count, peer)
                 return ExcCodes.ILLEGAL_ADDRESS
-            if set_values is not None and address >= tags.FEEDBACK_HR:
+            if set_values is not None and tags.FEEDBACK_HR <= address < tags.FEEDBACK_HR + tags.FEEDBACK_COUNT:
                 off = address - tags.FEEDBACK_HR
                 self.mirror[off : off + count] = [int(v) for v in set_values]
         elif func_code == 4:
@@ -123,7 +126,7 @@ class TagMemory:
 
 
 def build_device(memory: TagMemory) -> SimDevice:
-    """The controller as a pymodbus SimDevice: setpoint and feedback holding blocks, mirrored input block."""
+    """The controller as a pymodbus SimDevice: the four holding blocks of the tag map, the mirrored input block."""
     reg = DataType.REGISTERS
     return SimDevice(
         id=tags.DEVICE_ID,
@@ -131,7 +134,9 @@ def build_device(memory: TagMemory) -> SimDevice:
             [SimData(0, count=16, values=False, datatype=DataType.BITS)],
             [SimData(0, count=16, values=False, datatype=DataType.BITS)],
             [SimData(tags.SETPOINT_HR, count=tags.SETPOINT_COUNT, values=0, datatype=reg),
-             SimData(tags.FEEDBACK_HR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg)],
+             SimData(tags.FEEDBACK_HR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg),
+             SimData(tags.JOB_HR, count=tags.JOB_COUNT, values=0, datatype=reg),
+             SimData(tags.JOB_STATUS_HR, count=tags.JOB_STATUS_COUNT, values=0, datatype=reg)],
             [SimData(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg, readonly=True)],
         ),
         identity=identity(),

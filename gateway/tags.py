@@ -10,7 +10,13 @@ Blocks:
 
 * ``setpoint`` holding registers 0..39, written by the service only;
 * ``feedback`` holding registers 100..123, written by the PLC emulator only, and mirrored
-  by the gateway into the input registers 0..23 that every client reads.
+  by the gateway into the input registers 0..23 that every client reads;
+* ``job`` holding registers 200..250, written by the PLC only: the production's request to the
+  service (a sequence, a command, a count and up to ``MAX_JOB_GOALS`` candidate goals);
+* ``job_status`` holding registers 300..306, written by the service only: its answer (the
+  sequence it took, the chosen candidate, the move's state and a reason code, ``JobReason``).
+
+A tag's ``address`` is its offset in its block; ``BLOCK_BASE`` gives each block's first register.
 """
 
 from __future__ import annotations
@@ -29,8 +35,8 @@ class Tag:
     """One tag: where it lives, how it is encoded, who writes it, and its wire unit."""
 
     name: str
-    block: Literal["setpoint", "feedback"]
-    address: int  # 0-based, in the block's table (holding for setpoint, input for feedback)
+    block: Literal["setpoint", "feedback", "job", "job_status"]
+    address: int  # 0-based offset in its block (``BLOCK_BASE`` gives the block's first register)
     dtype: Literal["uint16", "float32"]
     unit: str  # unit on the wire
     scale: float  # wire value = SI value * scale
@@ -71,8 +77,63 @@ class Fault(IntEnum):
     COMMANDED_STOP = 5
 
 
+class JobCommand(IntEnum):
+    """Values of the ``job_command`` tag: what the PLC asks of the service with a new ``job_seq``."""
+
+    NONE = 0
+    MOVE = 1  # a move to one of the job_count candidates: the service chooses
+    STOP = 2  # an operator stop: the arm holds until RESUME
+    RESUME = 3  # release a STOP
+    CANCEL = 4  # end the running job (failed, cancelled): a moving arm stops where it is
+    ACKNOWLEDGE = 5  # acknowledge a failed job: the status goes back to idle, and a new MOVE is taken again
+
+
+class JobState(IntEnum):
+    """Values of the ``job_state`` tag: the job's move, in the states of the HTTP API."""
+
+    IDLE = 0  # no job (none yet, or a failure acknowledged)
+    PLANNING = 1
+    WAITING = 2
+    MOVING = 3
+    STOPPED = 4
+    DONE = 5
+    FAILED = 6
+
+
+class JobReason(IntEnum):
+    """Values of the ``job_reason`` tag: why a job waits, stopped or failed (0: nothing to say)."""
+
+    NONE = 0
+    NO_HUMAN_DATA = 1  # nothing received from the operator's tracker since the service started
+    HUMAN_DATA_STALE = 2  # the tracker's last sample is too old
+    HUMAN_SENSING_FAULT = 3  # an untrusted sample (a keypoint faster than a person, nodes that do not fuse)
+    TOO_CLOSE_TO_MOVE_OFF = 4  # the operator is within S_p of the standing arm (ISO/TS 15066)
+    MONITORED_STANDSTILL = 5  # the separation allows under the creep speed: the monitor braked the arm
+    TOO_CLOSE_TO_THE_TOOL = 6  # the commanded tool point came within the stop distance of the operator
+    NO_SAFE_TRAJECTORY = 7  # no verified plan to any candidate from where the arm is
+    LINK_FAULT = 8  # the controller link is down, or the robot's state is not yet known
+    PLC_FAULT = 9  # the PLC does not scan
+    PLANNER_FAULT = 10  # the planner failed or did not answer
+    OPERATOR_STOP = 11  # a STOP (or the live view's): the arm holds until RESUME
+    CANCELLED = 12  # a CANCEL ended the job
+    SUPERSEDED = 13  # a newer MOVE replaced the job
+    WRONG_SOURCE = 14  # the cell takes its moves from HTTP (SPADER_MOVE_SOURCE=http): the request was refused
+    INVALID_REQUEST = 15  # job_count not 1..8, a goal not finite, outside the box or out of reach, an unknown command
+    NOT_ACKNOWLEDGED = 16  # a MOVE after a failed job, before its ACKNOWLEDGE: refused
+    OTHER = 99  # any other reason (the HTTP API's move reason names it)
+
+
+class MoveSource(IntEnum):
+    """Values of the ``move_source`` tag: where the cell takes its moves from (0: the service has not written yet)."""
+
+    UNKNOWN = 0
+    HTTP = 1
+    PLC = 2
+
+
 def _xyz(
-    block: Literal["setpoint", "feedback"], name: str, address: int, unit: str, scale: float, what: str
+    block: Literal["setpoint", "feedback", "job", "job_status"], name: str, address: int, unit: str, scale: float,
+    what: str,
 ) -> list[Tag]:
     return [Tag(f"{name}_{axis}", block, address + 2 * k, "float32", unit, scale, f"{what} {axis}")
             for k, axis in enumerate("xyz")]
@@ -106,15 +167,48 @@ FEEDBACK_TAGS: tuple[Tag, ...] = (
     *[Tag(f"q{j}", "feedback", 10 + 2 * (j - 1), "float32", "deg", DEG, f"joint angle {j}") for j in range(1, 8)],
 )
 
-TAGS: tuple[Tag, ...] = SETPOINT_TAGS + FEEDBACK_TAGS
+MAX_JOB_GOALS = 8  # candidate goals a job offers at most [-]
+
+JOB_TAGS: tuple[Tag, ...] = (
+    Tag("job_seq", "job", 0, "uint16", "count", 1.0, "request sequence: +1 per new request (the service takes "
+        "each once)"),
+    Tag("job_command", "job", 1, "uint16", "enum", 1.0, "0 none, 1 move, 2 stop, 3 resume, 4 cancel, "
+        "5 acknowledge a failed job"),
+    Tag("job_count", "job", 2, "uint16", "count", 1.0, f"candidate goals of a move, 1..{MAX_JOB_GOALS}"),
+    *[tag for k in range(1, MAX_JOB_GOALS + 1)
+      for tag in _xyz("job", f"job_goal{k}", 3 + 6 * (k - 1), "mm", MM, f"candidate goal {k}")],
+)
+
+JOB_STATUS_TAGS: tuple[Tag, ...] = (
+    Tag("job_taken_seq", "job_status", 0, "uint16", "count", 1.0, "the last job_seq the service took"),
+    Tag("job_state", "job_status", 1, "uint16", "enum", 1.0, "0 idle, 1 planning, 2 waiting, 3 moving, "
+        "4 stopped, 5 done, 6 failed (the HTTP API's move states)"),
+    Tag("job_reason", "job_status", 2, "uint16", "enum", 1.0, "why it waits, stopped or failed: the reason "
+        "table below (0 none)"),
+    Tag("job_chosen", "job_status", 3, "uint16", "count", 1.0, "the candidate chosen, 1..job_count (0: none)"),
+    Tag("job_switches", "job_status", 4, "uint16", "count", 1.0, "changes of the chosen candidate after the arm "
+        "set off"),
+    Tag("job_move_id", "job_status", 5, "uint16", "count", 1.0, "the job's move id in the HTTP API "
+        "(GET /v1/moves/{id}), its low 16 bits"),
+    Tag("move_source", "job_status", 6, "uint16", "enum", 1.0, "where the cell takes its moves from: 1 HTTP, 2 the "
+        "PLC's job table (0: the service has not written yet)"),
+)
+
+TAGS: tuple[Tag, ...] = SETPOINT_TAGS + FEEDBACK_TAGS + JOB_TAGS + JOB_STATUS_TAGS
 BY_NAME: dict[str, Tag] = {t.name: t for t in TAGS}
 
 SETPOINT_COUNT = sum(t.width for t in SETPOINT_TAGS)  # registers of the setpoint block
 FEEDBACK_COUNT = sum(t.width for t in FEEDBACK_TAGS)  # registers of the feedback block
+JOB_COUNT = sum(t.width for t in JOB_TAGS)  # registers of the job block
+JOB_STATUS_COUNT = sum(t.width for t in JOB_STATUS_TAGS)  # registers of the job-status block
 SETPOINT_HR = 0  # first holding register of the setpoint block
 FEEDBACK_HR = 100  # first holding register the PLC writes its feedback to
 FEEDBACK_IR = 0  # first input register the feedback is mirrored to
+JOB_HR = 200  # first holding register of the job block
+JOB_STATUS_HR = 300  # first holding register of the job-status block
 DEVICE_ID = 1  # Modbus device (unit) id of the controller
+#: Each block's first holding register (the feedback's mirror is in the input registers from ``FEEDBACK_IR``).
+BLOCK_BASE = {"setpoint": SETPOINT_HR, "feedback": FEEDBACK_HR, "job": JOB_HR, "job_status": JOB_STATUS_HR}
 
 
 def render_markdown() -> str:
@@ -128,13 +222,44 @@ def render_markdown() -> str:
         f"Setpoint block: holding registers {SETPOINT_HR}..{SETPOINT_HR + SETPOINT_COUNT - 1}, written only by the "
         "service's address. Feedback block: written by the PLC emulator's address to holding registers "
         f"{FEEDBACK_HR}..{FEEDBACK_HR + FEEDBACK_COUNT - 1} and mirrored into input registers "
-        f"{FEEDBACK_IR}..{FEEDBACK_IR + FEEDBACK_COUNT - 1}. Everything is readable by anyone; a write from "
-        "another address gets exception 2 (illegal data address) and changes nothing.",
+        f"{FEEDBACK_IR}..{FEEDBACK_IR + FEEDBACK_COUNT - 1}. Job block: holding registers "
+        f"{JOB_HR}..{JOB_HR + JOB_COUNT - 1}, written only by the PLC's address. Job-status block: holding registers "
+        f"{JOB_STATUS_HR}..{JOB_STATUS_HR + JOB_STATUS_COUNT - 1}, written only by the service's address. "
+        "Everything is readable by anyone; a write from another address gets exception 2 (illegal data address) and "
+        "changes nothing.",
         "",
         "| table | address | name | type | unit | scale from SI | description |",
         "|---|---:|---|---|---|---:|---|",
     ]
     for t in TAGS:
-        table = "holding" if t.block == "setpoint" else f"input (holding {FEEDBACK_HR + t.address})"
-        lines.append(f"| {table} | {t.address} | `{t.name}` | {t.dtype} | {t.unit} | {t.scale:g} | {t.description} |")
+        if t.block == "feedback":
+            table, address = f"input (holding {FEEDBACK_HR + t.address})", FEEDBACK_IR + t.address
+        else:
+            table, address = "holding", BLOCK_BASE[t.block] + t.address
+        lines.append(f"| {table} | {address} | `{t.name}` | {t.dtype} | {t.unit} | {t.scale:g} | {t.description} |")
+    lines += [
+        "",
+        "## The job table",
+        "",
+        "In PLC job mode (`SPADER_MOVE_SOURCE=plc`) the service reads the job block every control tick. The PLC "
+        "writes the whole block in one request (FC 16) with `job_seq` one more than before; the service takes each "
+        "sequence once and answers in the job-status block (`job_taken_seq` equal to it). A `move` offers "
+        f"`job_count` candidate goals (1 to {MAX_JOB_GOALS}, in mm); the service chooses the one it predicts to reach "
+        "soonest and may switch while it is blocked (`job_chosen`, `job_switches`). A new `move` supersedes the "
+        "running job. In HTTP mode every request is refused (`job_state` 6, reason 14), and in PLC job mode "
+        "`POST /v1/moves` answers 409: one source of moves at a time. A job that failed for a reason other than "
+        "being superseded or cancelled must be acknowledged (command 5) before the next `move` is taken.",
+        "",
+        "| `job_command` | meaning |",
+        "|---:|---|",
+        *[f"| {c.value} | {c.name.lower()} |" for c in JobCommand],
+        "",
+        "| `job_state` | meaning |",
+        "|---:|---|",
+        *[f"| {c.value} | {c.name.lower()} |" for c in JobState],
+        "",
+        "| `job_reason` | name |",
+        "|---:|---|",
+        *[f"| {c.value} | {c.name.lower()} |" for c in JobReason],
+    ]
     return "\n".join(lines) + "\n"

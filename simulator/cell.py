@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import logging
 import os
@@ -33,13 +34,14 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from gateway.tags import SETPOINT_COUNT
+from gateway.tags import JOB_STATUS_COUNT, JOB_STATUS_HR, SETPOINT_COUNT
 from service.core.envelope import DEFAULT_CLEARANCE, build_envelope
 
 from . import operator as operator_file
 from . import start as start_file
 from . import task as task_file
 from .operator import Operator, Trace
+from .production import Production
 from .record import RECORD_FLUSH, arm_speed, contacts, in_motion, tool_speed, true_separation
 from .record import load as record_rows
 from .scenarios import SCENARIOS, Scenario
@@ -126,6 +128,7 @@ class CellRun:
     duration: float | None = None  # task time after which no new move is commanded and the run ends [s]
     service_env: dict[str, str] = field(default_factory=dict)  # SPADER_* settings of `spader serve`
     operator_seconds: float = 20.0  # how much of a scenario's operator is written to the file [s]
+    move_source: str = "http"  # who commands the task: the task runner over HTTP, or the PLC's job table ("plc")
 
     @staticmethod
     def of(sc: Scenario, timeout: float | None = None) -> CellRun:
@@ -140,7 +143,7 @@ class CellRun:
 class MoveRecord:
     """One commanded move as the task runner saw it (wall-clock times [s])."""
 
-    goal: tuple[float, float, float]
+    goal: tuple[float, float, float]  # the goal it ended at (of several offered: the one the service chose last)
     sent: float
     ended: float
     state: str  # done, failed, timed out, cut (the run's duration ended it)
@@ -148,6 +151,9 @@ class MoveRecord:
     planner: str
     replans: int
     waited: dict[str, float]  # seconds the move spent waiting or stopped, by reason
+    offered: list[int] = field(default_factory=list)  # the task's goals it offered (indexes)
+    goal_index: int = 0  # the task's goal it ended at
+    switches: int = 0  # changes of the chosen goal after the arm set off
 
 
 def _ports(ports: tuple[int, int] | None) -> tuple[int, int]:
@@ -181,33 +187,38 @@ class EventPrinter:
         self.polled = time.time()
         with contextlib.suppress(httpx.HTTPError):
             for e in client.get("/v1/cell").json().get("events", []):
-                if e["t"] <= self.seen or e["kind"] not in ("plan", "replan", "stop"):
+                if e["t"] <= self.seen or e["kind"] not in ("plan", "replan", "stop", "switch"):
                     continue
                 self.seen = e["t"]
                 if e["kind"] == "stop":
                     say(f"  protective stop: {e['reason']}")
+                elif e["kind"] == "switch":
+                    say(f"  switch: {e['reason']}")
                 else:
                     say(f"  {e['kind']} ({e['reason']}): {e['planner']}, {len(e['waypoints'])} waypoints")
 
 
 def run_task(client: httpx.Client, run: CellRun, t0: float, say: Callable[[str], None],
              events: EventPrinter | None = None) -> list[MoveRecord]:
-    """Command the task's goals in turn from task time ``first_move_at``; returns every move as it ended.
+    """Command the task's moves in turn from task time ``first_move_at``; returns every move as it ended.
 
-    With ``events``, the controller's plans, replans and stops are said as they happen.
+    Each move offers the goals the task's order gives (``simulator.production``): one, or with
+    ``"order": "any"`` the goals pending in the cycle, as a move with alternatives. With
+    ``events``, the controller's plans, replans, switches and stops are said as they happen.
     """
     task = run.task
     end = None if run.duration is None else t0 + task.first_move_at + run.duration
     time.sleep(max(0.0, t0 + task.first_move_at - time.time()))
     records: list[MoveRecord] = []
+    production = Production(task)
     k = 0
-    while (visit := task.visit(k)) is not None and (end is None or time.time() < end):
-        goal, dwell = visit
+    while (offer := production.offer()) is not None and (end is None or time.time() < end):
+        goals = [list(production.goal(i)) for i in offer]
         sent = time.time()
-        move = client.post("/v1/moves", json={"goal": list(goal)}).json()
-        say(f"move {k + 1} to ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f}) m commanded")
+        move = client.post("/v1/moves", json={"goal": goals[0]} if len(goals) == 1 else {"goals": goals}).json()
+        say(f"move {k + 1} to " + (_xyz(goals[0]) if len(goals) == 1 else f"one of {len(goals)} goals") + " commanded")
         waited: dict[str, float] = {}
-        state = {"state": "sent", "reason": "", "planner": "none", "replans": 0}
+        state = {"state": "sent", "reason": "", "planner": "none", "replans": 0, "goal_index": 0, "switches": []}
         outcome = "timed out"
         last = sent
         while True:
@@ -228,18 +239,52 @@ def run_task(client: httpx.Client, run: CellRun, t0: float, say: Callable[[str],
             if end is not None and now >= end:
                 outcome = "cut"
                 break
-        rec = MoveRecord(goal, sent, time.time(), outcome, state["reason"], state["planner"],
-                         int(state["replans"]), waited)
+        chosen = offer[int(state["goal_index"])]
+        rec = MoveRecord(production.goal(chosen), sent, time.time(), outcome, state["reason"], state["planner"],
+                         int(state["replans"]), waited, offer, chosen, len(state["switches"]))
         records.append(rec)
         if events is not None:
             events.poll(client, say)
-        say(f"move {k + 1}: {outcome} after "
-            f"{rec.ended - rec.sent:.1f} s ({rec.planner}, {rec.replans} replans"
+        say(f"move {k + 1}: {outcome} after {rec.ended - rec.sent:.1f} s"
+            + (f" at {_xyz(rec.goal)}" if len(offer) > 1 else "")
+            + f" ({rec.planner}, {rec.replans} replans" + (f", {rec.switches} switches" if rec.switches else "")
             + (f"; {outcome}: {rec.reason}" if outcome in ("failed", "timed out") and rec.reason else "") + ")")
-        if outcome == "done":
-            time.sleep(dwell)
+        if outcome == "cut":
+            break
+        dwell = production.ended(chosen, outcome == "done")
+        time.sleep(dwell)
         k += 1
     return records
+
+
+def _xyz(p: object) -> str:
+    x, y, z = (float(v) for v in p)  # type: ignore[attr-defined]
+    return f"({x:.2f}, {y:.2f}, {z:.2f}) m"
+
+
+JOBS_LOG = "jobs.jsonl"  # the PLC's production program's log, in a run's output
+
+
+def follow_jobs(path: Path, run: CellRun, t0: float, say: Callable[[str], None],
+                procs: dict[str, subprocess.Popen] | None) -> list[MoveRecord]:
+    """The moves of the PLC's production program, as its log (``simulator.plc_program``) says them, until it ends."""
+    deadline = t0 + run.task.first_move_at + (run.duration or 3600.0) + run.task.move_timeout + 10.0
+    seen: list[MoveRecord] = []
+    while time.time() < deadline:
+        lines = [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
+        for line in lines[len(seen):]:
+            if line.get("end"):
+                return seen
+            rec = MoveRecord(tuple(line["goal"]), line["sent"], line["ended"], line["state"], line["reason"],  # type: ignore[arg-type]
+                             "none", 0, line["waited"], line["offered"], line["goal_index"], line["switches"])
+            seen.append(rec)
+            say(f"job {line['seq']}: {rec.state} after {rec.ended - rec.sent:.1f} s at {_xyz(rec.goal)}, "
+                f"{len(rec.offered)} offered" + (f", {rec.switches} switches" if rec.switches else "")
+                + (f" ({rec.reason})" if rec.reason != "none" else ""))
+        if procs is not None and procs["plc"].poll() is not None:
+            raise RuntimeError(f"the PLC exited with status {procs['plc'].returncode} during the production")
+        time.sleep(POLL)
+    raise TimeoutError("the PLC's production program did not end in time")
 
 
 def generic_reason(reason: str) -> str:
@@ -264,6 +309,7 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
     for port in (gw_port, http_port):
         _check_free(port)
     url = f"http://127.0.0.1:{http_port}"
+    token = secrets.token_urlsafe(24)  # a fresh bearer token per run, shared through the environment only
     record = out / "plc.jsonl"
     t0_file = out / "t0"  # scenario time 0, written once the cell is up (simulator.start)
     start_file.clear(t0_file)
@@ -278,8 +324,14 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
         "serve": ["serve", "--port", str(http_port), "--gateway-port", str(gw_port)],
         "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
-    token = secrets.token_urlsafe(24)  # a fresh bearer token per run, shared through the environment only
-    with processes(commands, out / "logs", {"SPADER_TOKEN": token, **run.service_env}) as procs:
+    env = {"SPADER_TOKEN": token, **run.service_env}
+    if run.move_source == "plc":  # the PLC's program runs the task through the job table; the service takes it
+        task_path = out / "task.json"
+        task_path.write_text(task_file.dump(run.task.model_copy(update={"duration": run.duration})))
+        (out / JOBS_LOG).unlink(missing_ok=True)
+        commands["plc"] += ["--task", str(task_path), "--jobs-log", str(out / JOBS_LOG)]
+        env["SPADER_MOVE_SOURCE"] = "plc"
+    with processes(commands, out / "logs", env) as procs:
         moves, cell, t0 = _drive(run, out, url, token, t0_file, say, printer, procs, view=view, modbus_port=gw_port)
     return _report(run, out, record, moves, cell, t0)  # the PLC has closed its record
 
@@ -321,7 +373,13 @@ def _drive(run: CellRun, out: Path, url: str, token: str | None, t0: float | Pat
 
             say(f"live view: {url}/  (token for the controls: {token})")
             webbrowser.open(f"{url}/")
-        moves = run_task(client, run, t0, say, printer)
+        if run.move_source == "plc":
+            say(f"  the PLC's job table: mbpoll -m tcp -p {modbus_port} -0 -1 -t 4 -r {JOB_STATUS_HR} "
+                f"-c {JOB_STATUS_COUNT} 127.0.0.1 (job status: taken sequence, state, reason, chosen, switches, "
+                "move id, source)")
+            moves = follow_jobs(out / JOBS_LOG, run, t0, say, procs)
+        else:
+            moves = run_task(client, run, t0, say, printer)
         cell = client.get("/v1/cell").json()
         time.sleep(0.3)  # a few more scans of the arm at rest
     return moves, cell, t0
@@ -509,6 +567,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="where a BVH operator's origin is in the cell [m]")
     p.add_argument("--task", type=Path, help="a task file instead of the scenario's (JSON)")
     p.add_argument("--duration", type=float, help="end the task after this long [s] (default: the task's)")
+    p.add_argument("--move-source", choices=("http", "plc"), default="http",
+                   help="who commands the task: a task runner over HTTP (default), or the PLC's production program "
+                        "through the job table (the service in PLC job mode)")
     p.add_argument("--out", type=Path, default=Path("out"))
     p.add_argument("--timeout", type=float, default=None, help="longest wait for one move to end [s]")
     p.add_argument("--view", action="store_true", help="open the live view in a browser")
@@ -541,6 +602,10 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(exc))
     if a.duration is not None:
         run = CellRun(run.name, run.operator, run.task, a.duration, operator_seconds=a.duration + 10.0)
+    if a.move_source != "http":
+        if a.attach:
+            p.error("--move-source plc runs the PLC's program in the cell's PLC process: not with --attach")
+        run = dataclasses.replace(run, move_source=a.move_source)
     a.out.mkdir(parents=True, exist_ok=True)
 
     def say(line: str) -> None:

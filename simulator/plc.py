@@ -13,7 +13,8 @@ controller's own rules, drives the arm and writes the feedback block in one requ
 * a setpoint block is applied once per command sequence.
 
 With ``--scenario`` the operator's ground truth is in the same world as capsules and each
-scan records the true minimum distance between every arm link and the human.
+scan records the true minimum distance between every arm link and the human. With ``--task``
+the PLC also runs a production: the task's moves through the job table (``simulator.plc_program``).
 """
 
 from __future__ import annotations
@@ -41,8 +42,10 @@ from service.core import ik
 
 from . import operator as operator_file
 from . import start as start_file
+from . import task as task_file
 from .body import true_body
 from .operator import Operator
+from .plc_program import Program
 from .record import RECORD_FLUSH
 from .scenarios import SCENARIOS
 from .world import SUBSTEPS, CellWorld
@@ -77,6 +80,8 @@ class PlcSettings(BaseSettings):
     t0: float | None = None  # wall-clock time [s] at which the scenario clock is 0
     t0_file: Path | None = None  # ... or the file it will be written to once the cell is up (simulator.start)
     record: Path | None = None  # JSON Lines, one row per scan
+    task: Path | None = None  # a task file the PLC's production program runs through the job table
+    jobs_log: Path | None = None  # ... the log of its jobs (JSON Lines)
     gui: bool = False
     event_loop: EventLoop = "uvloop"
 
@@ -276,6 +281,24 @@ async def run_plc(plc: Plc) -> None:
             record.close()
 
 
+async def run_program(settings: PlcSettings, task: task_file.Task, stop: asyncio.Event) -> list:
+    """The PLC's production program (``simulator.plc_program``) on a connection of its own, until done or ``stop``."""
+    client = tag_client(settings.gateway_host, settings.gateway_port, settings.source_address)
+    try:
+        program = Program(client, task, settings.jobs_log)
+        return await program.run(settings.t0 if settings.t0 is not None else settings.t0_file, stop)
+    finally:
+        client.close()
+
+
+def _program_ended(task: asyncio.Task) -> None:
+    """The production program ended: say how (the scan goes on, the arm held by the service)."""
+    if not task.cancelled() and task.exception() is not None:
+        log.error("the production program stopped: %s", task.exception())
+    elif not task.cancelled():
+        log.info("the production program is done: %d jobs", len(task.result()))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``spader plc``."""
     p = argparse.ArgumentParser(prog="spader plc", description=__doc__,
@@ -288,10 +311,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--start", help="tool position at power-up, x,y,z [m]")
     p.add_argument("--record", type=Path, help="the flight record: one JSON line per scan, written as the scans go "
                    "and flushed every second (schema: docs/record.md)")
+    p.add_argument("--task", type=Path, help="run this task file's production through the job table (no HTTP)")
+    p.add_argument("--jobs-log", type=Path, help="with --task: the log of its jobs, one JSON line per job")
     p.add_argument("--gui", action="store_true")
     a = p.parse_args(argv)
     over: dict = {}
-    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record"):
+    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record", "task", "jobs_log"):
         if getattr(a, key) is not None:
             over[key] = getattr(a, key)
     if a.start:
@@ -300,9 +325,17 @@ def main(argv: list[str] | None = None) -> int:
         over["start"] = SCENARIOS[a.scenario].start
     if a.gui:
         over["gui"] = True
-    plc = build_plc(PlcSettings(**over))
+    settings = PlcSettings(**over)
+    try:
+        production = task_file.load(settings.task) if settings.task is not None else None
+    except task_file.TaskFileError as exc:
+        p.error(str(exc))
+    plc = build_plc(settings)
     loop = loop_factory(plc.settings.event_loop)()
     task = loop.create_task(run_plc(plc), name="plc-scan")
+    if production is not None:
+        run = loop.create_task(run_program(settings, production, plc.stop), name="plc-program")
+        run.add_done_callback(_program_ended)
     import signal
 
     loop.add_signal_handler(signal.SIGTERM, plc.stop.set)

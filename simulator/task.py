@@ -4,14 +4,18 @@ A task file (``spader cell --task FILE``) is one JSON object::
 
     {"start": [0.1, 0.1, 0.5],
      "goals": [[0.1, 0.12, 0.3], {"at": [0.45, 0.4, 0.4], "dwell": 1.0}],
-     "dwell": 0.5, "repeats": 3, "first_move_at": 0.5, "move_timeout": 25.0, "duration": null}
+     "order": "fixed", "dwell": 0.5, "repeats": 3, "first_move_at": 0.5, "move_timeout": 25.0,
+     "duration": null}
 
-Goals are visited in order, ``repeats`` times (``null``: over and over until ``duration`` ends,
-seconds from the first move; a ``null`` duration: when the repeats are done). After each goal
-is reached the tool dwells there (its own ``dwell`` or the task's) before the next move is
-commanded. A move not ended after ``move_timeout`` counts as timed out and the
-next goal is commanded. Positions in metres in the cell frame, times in seconds; every goal must
-lie in the workspace box and within the arm's reach.
+Each cycle visits every goal once, ``repeats`` times (``null``: over and over until ``duration``
+ends, seconds from the first move; a ``null`` duration: when the repeats are done). With
+``"order": "fixed"`` (the default) the goals are visited in the order written; with ``"any"``
+each move offers every goal still pending in the cycle but the one the arm stands at, and the
+service chooses (a move with alternatives). After each goal is reached the tool dwells there (its
+own ``dwell`` or the task's) before the next move is commanded. A move not ended after
+``move_timeout`` counts as timed out (its goal is skipped in the cycle) and the next is commanded.
+Positions in metres in the cell frame, times in seconds; every goal must lie in the workspace box
+and within the arm's reach.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -66,6 +70,7 @@ class Task(BaseModel):
 
     start: BoxPoint = (0.1, 0.1, 0.5)
     goals: tuple[Goal, ...] = Field(min_length=1)
+    order: Literal["fixed", "any"] = "fixed"  # fixed: in the order written; any: the service chooses in each cycle
     dwell: float = Field(default=0.0, ge=0.0, le=600.0)
     repeats: int | None = Field(default=1, ge=1, le=100000)
     first_move_at: float = Field(default=0.5, ge=0.0, le=600.0)
@@ -84,18 +89,6 @@ class Task(BaseModel):
         if isinstance(v, list | tuple):
             return [{"at": g} if isinstance(g, list | tuple) else g for g in v]
         return v
-
-    def visits(self) -> list[tuple[Vec3, float]]:
-        """(goal, dwell) in the order visited for a task with a repeat count (all of them)."""
-        one = [(g.at, self.dwell if g.dwell is None else g.dwell) for g in self.goals]
-        return one * (self.repeats or 1)
-
-    def visit(self, k: int) -> tuple[Vec3, float] | None:
-        """The ``k``-th visit (from 0), or None when the task is done."""
-        if self.repeats is not None and k >= self.repeats * len(self.goals):
-            return None
-        g = self.goals[k % len(self.goals)]
-        return g.at, self.dwell if g.dwell is None else g.dwell
 
     @staticmethod
     def single(start: Vec3, goal: Vec3, first_move_at: float = 0.5, move_timeout: float = 40.0) -> Task:

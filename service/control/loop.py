@@ -1,9 +1,11 @@
 """The control task: read, tick, write, wait; the reaction between ticks; and the health of the task.
 
-Every ``tick_period`` it reads the feedback block, runs the controller's tick with the
-outcomes of finished plans, starts the plan the tick asks for and hands the setpoint block to
-the link's coalescing writer. Between ticks, whatever changes what the arm may do (a human
-update, a move, an operator stop, a finished plan) calls ``react``: a tick at once on the
+Every ``tick_period`` it reads the feedback block (and the PLC's job block: every tick in PLC job
+mode, every ``HTTP_MODE_JOB_TICKS`` in HTTP mode, where it only refuses), hands a new job request
+to the job table, runs the controller's tick with the outcomes of finished plans, starts the plan
+the tick asks for, hands the setpoint block to the link's coalescing writer and writes the
+job-status block when it changed (and every ``STATUS_REFRESH``). Between ticks, whatever changes
+what the arm may do (a human update, a move, an operator stop, a finished plan) calls ``react``: a tick at once on the
 last feedback, its block submitted before the caller goes on, so a new separation, stop or
 trajectory reaches the wire without waiting for the next period (the periodic tick stays as
 the floor and the heartbeat).
@@ -15,17 +17,20 @@ import asyncio
 import logging
 import time
 
-from gateway.blocks import Feedback
+from gateway.blocks import Feedback, JobStatus
 
 from ..metrics import METRICS
 from .clock import Clock
 from .controller import Controller, TickInputs
+from .jobs import JobTable
 from .plc_link import PlcLink
 from .replanner import Replanner
 
 log = logging.getLogger("spader.loop")
 
 HEALTH_STALE_TICKS = 25  # /healthz fails when the last tick is older than this many periods [-]
+HTTP_MODE_JOB_TICKS = 5  # in HTTP mode the job block is read every this many ticks (to refuse its moves) [-]
+STATUS_REFRESH = 0.5  # the job-status block is written at least this often, changed or not [s]
 
 
 def _raise_if_cancelled() -> None:
@@ -52,6 +57,10 @@ class ControlLoop:
         self.period = controller.settings.tick_period
         self.task: asyncio.Task[None] | None = None
         self._feedback: Feedback | None = None
+        self.jobs = JobTable(controller)
+        self._status: JobStatus | None = None  # the job-status block last written, and when (monotonic [s])
+        self._status_at = -float("inf")
+        self._ticks = 0
         # how the loop's thread and the planner are scheduled, as in effect (``control.scheduling``), with any refusal
         self.scheduling: dict[str, str] = {}
         link.on_written = self._written
@@ -97,6 +106,17 @@ class ControlLoop:
             self.task.cancel()
             raise
 
+    async def _write_status(self) -> None:
+        """The job-status block, when it changed or ``STATUS_REFRESH`` has passed (once the job table was read)."""
+        if self.jobs.taken_seq is None:
+            return
+        status = self.jobs.status()
+        now = self.clock.now().mono
+        if status == self._status and now - self._status_at < STATUS_REFRESH:
+            return
+        if await self.link.write_status(status):
+            self._status, self._status_at = status, now
+
     def _tick(self, lateness: float | None, missed: int, read: bool = True) -> None:
         c = self.controller
         t0 = time.perf_counter()
@@ -123,7 +143,15 @@ class ControlLoop:
                 METRICS.ticks.inc()
                 self._feedback = await self.link.read()
                 _raise_if_cancelled()
+                self._ticks += 1
+                plc_mode = self.controller.settings.move_source == "plc"
+                if self._feedback is not None and (plc_mode or self._ticks % HTTP_MODE_JOB_TICKS == 0):
+                    request = await self.link.read_jobs()
+                    _raise_if_cancelled()
+                    if request is not None:
+                        self.jobs.take(request, self.clock.now())
                 self._tick(late, missed)
+                await self._write_status()
                 next_t += self.period
                 now = self.clock.now().mono
                 missed = 0

@@ -1,4 +1,4 @@
-"""The service's side of the Modbus link: read the feedback block, write the setpoint block.
+"""The service's side of the Modbus link: read the feedback and job blocks, write the setpoint and job-status blocks.
 
 One connection, one request at a time on it (pymodbus 3.16 drops pipelined requests). Every
 write advances the heartbeat; the command sequence advances when the position setpoint
@@ -18,7 +18,7 @@ import numpy as np
 from pymodbus.exceptions import ModbusException
 
 from gateway import tags
-from gateway.blocks import Feedback, SetpointBlock
+from gateway.blocks import Feedback, JobRequest, JobStatus, SetpointBlock
 from gateway.client import tag_client
 
 log = logging.getLogger("spader.plc_link")
@@ -70,6 +70,35 @@ class PlcLink:
             except (ModbusException, OSError) as exc:
                 self._lost(exc)
             return None
+
+    async def read_jobs(self) -> JobRequest | None:
+        """The PLC's job block now, or None when the gateway does not answer (the link's state is the feedback's)."""
+        async with self._lock:
+            if not self.client.connected:
+                return None
+            try:
+                r = await self.client.read_holding_registers(tags.JOB_HR, count=tags.JOB_COUNT,
+                                                             device_id=tags.DEVICE_ID)
+                return None if r.isError() else JobRequest.from_registers(list(r.registers))
+            except (ModbusException, OSError) as exc:
+                self._lost(exc)
+                return None
+
+    async def write_status(self, status: JobStatus) -> bool:
+        """Write the job-status block; False if it was not written."""
+        async with self._lock:
+            if not self.client.connected:
+                return False
+            try:
+                r = await self.client.write_registers(tags.JOB_STATUS_HR, status.registers(),
+                                                      device_id=tags.DEVICE_ID)
+                if r.isError():
+                    log.warning("the gateway refused the job-status block: %s", r)
+                    return False
+                return True
+            except (ModbusException, OSError) as exc:
+                self._lost(exc)
+                return False
 
     async def write(self, block: SetpointBlock) -> bool:
         """Write ``block`` with the next heartbeat (and sequence, if the position changed); False if lost."""

@@ -45,6 +45,7 @@ START_INTERVAL = 0.1  # starts from rest are tried at most this often [s]
 RETRY_PERIOD = 0.5  # a failed start is tried again this often when the human data has not changed [s]
 START_SLACK = 0.005  # a plan from nearer than the clearance keeps this less than the start's distance [m]
 REPLAN_BACKOFF = 0.1  # after a failed replan that left the path clear, the next is tried this much later [s]
+GOAL_BLOCKED_PERIOD = 0.25  # least time between two choices in motion for a blocked goal [s]
 
 
 class Action(Enum):
@@ -88,6 +89,7 @@ class ReplanPolicy:
         self._replan_after = -np.inf  # monotonic [s]: no human-update replan before this
         self._refused: tuple[FloatArray, float] | None = None  # the last start the monitor refused: direction, speed
         self._start_version = -1
+        self._last_goal_check = -np.inf  # monotonic [s]: the last choice in motion for a blocked goal
 
     def _problem(self, start: FloatArray, goal: FloatArray, est: HumanEstimate, margin: float = 0.0,
                  v: FloatArray | None = None, a: FloatArray | None = None) -> PlanProblem:
@@ -166,8 +168,8 @@ class ReplanPolicy:
         here = follower.joints_at(follower.tau)
         here = joints if here is None else here
         if purpose is None and new_sample and move.alternatives and arm is not None and here is not None and \
-                blocking(move.goal, arm(here, here)):
-            purpose = "goal blocked"
+                now.mono - self._last_goal_check >= GOAL_BLOCKED_PERIOD and blocking(move.goal, arm(here, here)):
+            self._last_goal_check, purpose = now.mono, "goal blocked"
         if purpose is None and move.state is MoveState.PLANNING:
             purpose = "new move"
         shortcut_due = now.mono - self._last_shortcut >= SHORTCUT_PERIOD

@@ -19,7 +19,8 @@ service knows where the operator is and what the separation monitoring will allo
    monitor is predicted to stop within ``STOPS_AT_ONCE`` of its start, ranks after every goal the
    arm may go to now.
 5. **Hysteresis.** When re-choosing (``current``), another goal wins only if the current one is
-   blocked, has no plan that may start, or is predicted ``SWITCH_GAIN`` later than the other.
+   blocked, has no plan that may start, or the other is predicted to arrive (a finite time: not
+   a plan the monitor stops too) ``SWITCH_GAIN`` sooner.
 6. **Certified.** The winner's whole arm is certified between its samples (``certify_best``); a
    goal whose candidates all fail gives way to the next. Nothing unverified is chosen.
 
@@ -273,10 +274,11 @@ def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: W
     switch = ""
     if current is not None and current in judgements and ranked and ranked[0] != current:
         cur_ok = blocked[current] is None and current not in refusals and judgements[current].best is not None
-        t_cur = predicted(current)
-        if cur_ok and np.isfinite(t_cur) and predicted(ranked[0]) > t_cur - SWITCH_GAIN:
+        t_new = predicted(ranked[0])
+        worth = bool(np.isfinite(t_new)) and t_new < predicted(current) - SWITCH_GAIN  # it arrives, and sooner
+        if cur_ok and not worth:
             ranked.remove(current)
-            ranked.insert(0, current)  # not worth a switch
+            ranked.insert(0, current)  # not worth a switch: two goals that both stop are no reason to turn
     chosen, plan = None, None
     failed: dict[int, str] = {}
     for i in ranked:

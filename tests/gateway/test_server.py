@@ -5,10 +5,13 @@ import shutil
 import subprocess
 import time
 
+import numpy as np
 import pytest
 from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
+from gateway.blocks import JobRequest, JobStatus
+from gateway.tags import JobCommand, JobReason, JobState, MoveSource
 
 from ..helpers import free_port, output_of, spader_process
 
@@ -40,9 +43,24 @@ def test_access_per_block_mirror_and_identity():
                                                device_id=1)
                 assert not ok.isError()
                 # foreign writes: refused with exception 2, nothing changes
-                for client, address in ((other, 0), (plc, 0), (svc, 100), (other, 100)):
+                for client, address in ((other, 0), (plc, 0), (svc, 100), (other, 100), (svc, tags.JOB_HR),
+                                        (other, tags.JOB_HR), (plc, tags.JOB_STATUS_HR),
+                                        (other, tags.JOB_STATUS_HR), (plc, tags.JOB_HR + tags.JOB_COUNT - 1),
+                                        (svc, tags.SETPOINT_COUNT - 1)):  # the last two span past their block
                     r = await client.write_registers(address, [9, 9], device_id=1)
-                    assert r.isError() and r.exception_code == 2
+                    assert r.isError() and r.exception_code == 2, (address, r)
+                # the job table: the PLC writes the job block, the service the status block
+                job = JobRequest(7, 1, [[0.1, 0.12, 0.3], [0.45, 0.35, 0.4]])
+                assert not (await plc.write_registers(tags.JOB_HR, job.registers(), device_id=1)).isError()
+                status = JobStatus(7, JobState.MOVING, JobReason.NONE, 2, 1, 33, MoveSource.PLC)
+                assert not (await svc.write_registers(tags.JOB_STATUS_HR, status.registers(), device_id=1)).isError()
+                back_job = JobRequest.from_registers(
+                    (await other.read_holding_registers(tags.JOB_HR, count=tags.JOB_COUNT, device_id=1)).registers)
+                assert back_job.seq == 7 and back_job.known_command is JobCommand.MOVE and back_job.count == 2
+                assert np.allclose(back_job.goals, job.goals, atol=1e-7)
+                back = JobStatus.from_registers((await other.read_holding_registers(
+                    tags.JOB_STATUS_HR, count=tags.JOB_STATUS_COUNT, device_id=1)).registers)
+                assert back == status
                 hr = await other.read_holding_registers(0, count=tags.SETPOINT_COUNT, device_id=1)
                 got = codec.decode_setpoints(hr.registers)
                 assert got["heartbeat"] == 3 and abs(got["setpoint_x"] - 0.2) < 1e-7

@@ -5,16 +5,44 @@ from __future__ import annotations
 import pytest
 
 from simulator import task as task_file
+from simulator.production import Production
 from simulator.scenarios import COLLAB, FIG17
 
 
-def test_visits_go_round_the_goals_with_their_dwell() -> None:
+def _run(production: Production, choose=lambda offer: offer[0], done=lambda _g: True, moves: int = 100):
+    """Drive ``production`` like a task runner; the goals each move offered and the one it ended at, with dwells."""
+    out = []
+    while (offer := production.offer()) is not None and len(out) < moves:
+        goal = choose(offer)
+        out.append((offer, goal, production.ended(goal, done(goal))))
+    return out
+
+
+def test_a_fixed_order_offers_one_goal_at_a_time_round_the_goals_with_their_dwell() -> None:
     t = task_file.parse('{"goals": [[0.1, 0.12, 0.3], {"at": [0.45, 0.35, 0.4], "dwell": 2.0}], "dwell": 0.5, '
                         '"repeats": 2}')
-    assert t.visits() == [((0.1, 0.12, 0.3), 0.5), ((0.45, 0.35, 0.4), 2.0)] * 2
-    assert t.visit(3) == ((0.45, 0.35, 0.4), 2.0) and t.visit(4) is None
+    assert t.order == "fixed"
+    assert _run(Production(t)) == [([0], 0, 0.5), ([1], 1, 2.0)] * 2
     cyclic = task_file.parse('{"goals": [[0.1, 0.12, 0.3]], "repeats": null, "duration": 30}')
-    assert cyclic.visit(1000) == ((0.1, 0.12, 0.3), 0.0)
+    assert len(_run(Production(cyclic), moves=1000)) == 1000
+    missed = _run(Production(t), done=lambda g: g != 0)  # a move that did not get there skips its goal
+    assert missed == [([0], 0, 0.0), ([1], 1, 2.0)] * 2
+
+
+def test_any_order_offers_the_goals_pending_in_the_cycle_but_the_one_the_arm_stands_at() -> None:
+    t = task_file.parse('{"goals": [[0.1, 0.12, 0.3], [0.45, 0.35, 0.4], [0.45, 0.12, 0.45], [0.15, 0.34, 0.4]], '
+                        '"order": "any", "repeats": 3}')
+    last_first = _run(Production(t), choose=lambda offer: offer[-1])
+    assert [offer for offer, _, _ in last_first[:5]] == [[0, 1, 2, 3], [0, 1, 2], [0, 1], [0], [1, 2, 3]]
+    assert len(last_first) == 12  # each cycle visits every goal once
+    for cycle in range(3):
+        assert sorted(g for _, g, _ in last_first[4 * cycle: 4 * cycle + 4]) == [0, 1, 2, 3]
+    for (offer, _, _), (_, before, _) in zip(last_first[1:], last_first, strict=False):
+        assert before not in offer  # never the goal the arm stands at
+    capped = Production(t, most=2)
+    assert capped.offer() == [0, 1]
+    one = task_file.parse('{"goals": [[0.1, 0.12, 0.3]], "order": "any", "repeats": 2}')
+    assert _run(Production(one)) == [([0], 0, 0.0)] * 2
 
 
 @pytest.mark.parametrize(("text", "where"), [

@@ -184,3 +184,16 @@ def test_seeded_random_choices_are_verified_and_never_unjudged(seed):
         chosen = c.alternatives[c.index].predicted
         assert all(a.predicted >= chosen - 1e-9 for a in c.alternatives if a.judged and a.verdict == "slower")
     assert blocking_distance(arm) > 0.15
+
+
+def test_two_goals_that_both_stop_are_no_reason_to_switch():
+    # From a moving start, the hand beside both ways: the monitor is predicted to stop the arm on either. The one
+    # that gets farther ranks first for a free choice, but a current goal is kept: turning gains nothing.
+    goals = np.array([(0.08, 0.1, 0.1), (0.52, 0.1, 0.1)])
+    arm, env = _arm({**AT_BENCH, "left_wrist": (0.355, 0.381, 0.116)}, seed=SIDE_SEED)
+    problem = PlanProblem(SIDE_START, goals[0], env, clearance=0.1, start_velocity=np.array([0.0, 0.0, -0.05]))
+    free = choose(problem, goals, arm)
+    assert all(a.judged and a.predicted == np.inf for a in free.alternatives) and free.ok
+    for current in (0, 1):
+        kept = choose(problem, goals, arm, current=current)
+        assert kept.ok and kept.index == current and kept.switch == ""
