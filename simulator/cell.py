@@ -10,7 +10,7 @@ Every process is stopped at the end (also on failure or Ctrl-C). Written to ``ou
 report (``report.json``), the PLC's flight record (``plc.jsonl``), the processes' logs
 (``logs/``) and the plots of paper Fig. 12 to 17. Exit status 0 only if every move of the task
 ended at its goal (a run cut by its duration: every move but the one in progress) with no
-collision.
+collision and the tool under the speed cap at every scan.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ import numpy as np
 
 from gateway.tags import JOB_STATUS_COUNT, JOB_STATUS_HR, SETPOINT_COUNT
 from service.core.envelope import DEFAULT_CLEARANCE, build_envelope
+from service.core.trajectory import MAX_SPEED_CAP
 
 from . import operator as operator_file
 from . import start as start_file
@@ -456,6 +457,8 @@ def summarise(run: CellRun, rows: list[dict], moves: list[MoveRecord], cell: dic
         "collisions": collisions,  # contact while the arm moves (pybullet, a body with hands)
         "contacts_with_the_arm_at_rest": at_rest,
         "peak_tool_speed_mps": float(speed.max()) if len(speed) else 0.0,
+        "speed_cap_mps": MAX_SPEED_CAP,  # the tool's cap (ISO 10218-1 reduced speed), at the PLC's measured tool
+        "speed_cap_held": bool(float(speed.max()) <= MAX_SPEED_CAP) if len(speed) else True,
         "peak_arm_speed_mps": float(arm_speed(rows).max()) if rows else 0.0,
         "slowed_scans": int(sum(1 for r in rows if r.get("mode") == 1 and 0.0 < r.get("override", 1.0) < 0.95)),
         "scans": len(rows),
@@ -620,12 +623,13 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, RuntimeError, TimeoutError) as exc:
         print(f"spader cell: {exc}", file=sys.stderr)  # noqa: T201
         return 1
-    ok = report["all_moves_done"] and report["collisions"] == 0
+    ok = report["all_moves_done"] and report["collisions"] == 0 and report["speed_cap_held"]
     print(  # noqa: T201 - the command's summary
         f"{report['scenario']}: {report['moves_done']} of {len(report['moves'])} moves done, goal reached "
         f"{report['goal_reached']}, replans {report['replans']}, protective stops {len(report['protective_stops'])}, "
         f"true min separation while moving {_m(report['true_min_separation_moving_m'])} "
-        f"(clearance {report['clearance_m']:.3f} m), peak tool speed {report['peak_tool_speed_mps']:.3f} m/s, "
+        f"(clearance {report['clearance_m']:.3f} m), peak tool speed {report['peak_tool_speed_mps']:.3f} m/s "
+        f"(cap {report['speed_cap_mps']:.2f}{'' if report['speed_cap_held'] else ': NOT HELD'}), "
         f"collisions {report['collisions']}; report in {a.out}/report.json"
     )
     return 0 if ok else 1

@@ -54,6 +54,9 @@ log = logging.getLogger("spader.plc")
 
 BOX_TOLERANCE = 0.005  # setpoints this far outside the box are still accepted [m]
 SPEED_TOLERANCE = 1.02  # setpoint speed accepted up to this share of the cap [-]
+# The IK target moves at most this share of the cap: the servo's tracking error stays within the rest, so the
+# tool's own speed keeps under the cap (measured over 20 ms, as the report does: at most 0.245 m/s).
+SPEED_MARGIN = 0.98  # [-]
 AT_TARGET = 0.002  # tool within this of the setpoint, at rest, is at target [m]
 MAX_CATCH_UP = 3  # a late scan advances the physics (and the arm's speed limit) by at most this many periods [-]
 START_POLL = 0.02  # until the scenario's start is written, the scan looks for it this often [s]
@@ -178,7 +181,7 @@ def scan_logic(plc: Plc, sp: SetpointBlock, now: float) -> np.ndarray:
         # for good when the setpoint itself moves at the cap (measured: 5 mm, 20 ms of T_r, after a few late scans).
         here = plc.ik_target if plc.ik_target is not None else w.tool()
         step = plc.target - here
-        limit = plc.settings.speed_cap * (plc.elapsed or plc.settings.scan_period)
+        limit = SPEED_MARGIN * plc.settings.speed_cap * (plc.elapsed or plc.settings.scan_period)
         n = float(np.linalg.norm(step))
         plc.ik_target = here + (step * (limit / n) if n > limit else step)
         # The core's IK, the one the service predicts the arm with: the posture it holds comes with the setpoint

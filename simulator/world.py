@@ -25,6 +25,9 @@ MOTOR_FORCE = 400.0  # joint motor force limit [N m]
 # them within the scan, as an industrial servo's 1 kHz position loop does within a 10 ms PLC cycle. The
 # service measures the arm's response either way (its T_r); this is the plant's, not the monitor's, setting.
 MOTOR_POSITION_GAIN = 0.6  # [-]
+# The servo interpolates the PLC's joint target over its own faster loop (here: each physics step of the scan)
+# instead of taking it as a step: a step per scan made the tool ripple and overshoot it (measured: 0.277 m/s at the
+# tool over 20 ms under a 0.25 m/s target, 0.250 m/s with the target ramped).
 PARKED = (0.0, 0.0, -100.0)  # where unused human bodies wait, far out of every distance query [m]
 MIN_POOLED_LENGTH = 0.01  # capsules shorter than this get a body of their own length (rounded up to 1 mm) [m]
 POOLED_LENGTH_RATIO = 1.5  # the pooled lengths: MIN_POOLED_LENGTH times its powers (at most 2: see set_human) [-]
@@ -42,6 +45,7 @@ class CellWorld:
     upper: list[float]
     human_bodies: list[int]
     pool: dict[tuple[int, int], list[int]] = field(default_factory=dict)  # capsule size -> its bodies
+    driven: np.ndarray | None = None  # the joint target the motors were last given [rad]
 
     @staticmethod
     def create(scan_period: float = 0.01, gui: bool = False) -> CellWorld:
@@ -80,16 +84,25 @@ class CellWorld:
         """Place the arm at joints ``q`` [rad] at once."""
         for j in range(self.n_joints):
             pb.resetJointState(self.arm, j, float(q[j]), physicsClientId=self.client)
+        self.driven = None
 
     def drive(self, q_target: np.ndarray, steps: int = SUBSTEPS) -> None:
-        """One scan: joint motors towards ``q_target`` [rad], then ``steps`` physics steps (a late scan: more)."""
-        pb.setJointMotorControlArray(
-            self.arm, list(range(self.n_joints)), pb.POSITION_CONTROL, targetPositions=[float(v) for v in q_target],
-            forces=[MOTOR_FORCE] * self.n_joints, positionGains=[MOTOR_POSITION_GAIN] * self.n_joints,
-            physicsClientId=self.client,
-        )
-        for _ in range(steps):
+        """One scan: ``steps`` physics steps (a late scan: more), the motors' target ramped to ``q_target`` [rad].
+
+        From the target of the scan before, linearly over the steps: the servo's interpolation.
+        """
+        q_target = np.asarray(q_target, dtype=float)
+        start = q_target if self.driven is None else self.driven
+        joints = list(range(self.n_joints))
+        for i in range(1, steps + 1):
+            q = start + (q_target - start) * (i / steps)
+            pb.setJointMotorControlArray(
+                self.arm, joints, pb.POSITION_CONTROL, targetPositions=[float(v) for v in q],
+                forces=[MOTOR_FORCE] * self.n_joints, positionGains=[MOTOR_POSITION_GAIN] * self.n_joints,
+                physicsClientId=self.client,
+            )
             pb.stepSimulation(physicsClientId=self.client)
+        self.driven = q_target
 
     def set_human(self, envelope: Envelope) -> None:
         """Place human capsule bodies on ``envelope``'s capsules (collision only); the rest are parked away.

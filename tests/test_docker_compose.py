@@ -101,7 +101,7 @@ def test_make_compose_runs_fig17_in_containers_to_its_goal(tmp_path):
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["goal_reached"], report["move"]
-    assert report["collisions"] == 0
+    assert report["collisions"] == 0 and report["peak_tool_speed_mps"] <= 0.25  # the cap at the measured tool
     assert report["scans"] > 1000  # the PLC in its container scanned all along
     # time-shared, as docker/compose.yaml says: not asked for SCHED_FIFO, so no refusal either
     assert report["scheduling"] == {"control_loop": "SCHED_OTHER", "planner": "SCHED_OTHER"}

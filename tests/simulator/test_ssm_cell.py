@@ -50,6 +50,7 @@ def test_operator_walking_at_the_arm_slows_then_stops_it_and_it_resumes(tmp_path
     assert sep[first_under] < s_p_rest and speed[first_under] < AT_REST, (first_under, speed[first_under])
     # no collision, ever: pybullet's distance between every link and the operator
     assert report["collisions"] == 0 and report["true_min_separation_m"] > 0.0
+    assert report["peak_tool_speed_mps"] <= 0.25
     # it resumes after the operator leaves and reaches the goal
     assert report["goal_reached"], report["move"]
     assert np.any((t > 3.5) & (mode == CommandMode.RUN) & (speed > MOVING))

@@ -1,0 +1,59 @@
+"""The speed cap holds at the PLC's measured tool, every scan: the PLC's scan logic driving the real pybullet arm."""
+
+import numpy as np
+import pytest
+
+from gateway.blocks import SetpointBlock
+from gateway.tags import CommandMode
+from service.core.trajectory import MAX_SPEED_CAP, via_points
+from simulator.plc import PlcSettings, build_plc, scan_logic
+from simulator.record import tool_speed
+from simulator.world import SUBSTEPS
+
+SERVICE_TICK = 0.01  # the service writes a setpoint block this often [s]
+PATHS = [((0.1, 0.1, 0.5), (0.5, 0.4, 0.3)), ((0.1, 0.1, 0.1), (0.5, 0.5, 0.5)), ((0.5, 0.1, 0.5), (0.1, 0.5, 0.2)),
+         ((0.1, 0.1, 0.5), (0.3, 0.45, 0.3), (0.5, 0.1, 0.2))]
+
+
+def _drive(path: tuple, speed: float, late_every: int, seed: int) -> np.ndarray:
+    """The tool speed [m/s] of every scan, the PLC following a trajectory at ``speed`` [m/s] as the service sends it.
+
+    Blocks every 10 ms (with up to 2 ms of jitter), scans every 4 ms, one in ``late_every`` three periods late
+    (the physics and the speed limit advance by what it missed, as in ``run_plc``).
+    """
+    s = PlcSettings()
+    plc = build_plc(s)
+    try:
+        plc.world.reset_tool(np.array(path[0]))
+        plc.q_hold = plc.world.joints()
+        plc.tripped, plc.trip_seq, plc.last_hb_change = False, -1, 0.0
+        traj = via_points(np.array(path), max_speed=MAX_SPEED_CAP, max_acceleration=0.5)
+        k = speed / traj.peaks()[0]  # the trajectory timed to peak at ``speed`` (from rest it plans 92 % of the cap)
+        rng = np.random.default_rng(seed)
+        now, next_block, seq, rows, sp = 0.0, 0.0, 0, [], None
+        while now < traj.duration / k + 0.5:
+            if now >= next_block:
+                p, v, a = traj.at_time(min(now * k, traj.duration))
+                seq += 1
+                sp = SetpointBlock(CommandMode.RUN, p, v * k, a * k * k, 1.0, heartbeat=seq, command_seq=seq)
+                next_block += SERVICE_TICK + rng.uniform(0.0, 0.002)
+            steps = SUBSTEPS * (3 if rng.random() < 1.0 / late_every else 1)
+            plc.elapsed = steps * s.scan_period / SUBSTEPS
+            assert sp is not None
+            plc.world.drive(scan_logic(plc, sp, now), steps)
+            plc.sim_time += plc.elapsed
+            now += plc.elapsed
+            rows.append({"tool": plc.world.tool().tolist(), "sim_t": plc.sim_time})
+        assert np.linalg.norm(np.array(rows[-1]["tool"]) - np.array(path[-1])) < 2e-3  # it got there
+        return tool_speed(rows)
+    finally:
+        plc.world.close()
+
+
+@pytest.mark.parametrize("path", PATHS)
+@pytest.mark.parametrize("late_every", [5, 40])
+def test_the_tool_keeps_under_the_cap_every_scan_even_when_the_setpoint_moves_at_it(path, late_every):
+    for seed in range(2):
+        speed = _drive(path, MAX_SPEED_CAP, late_every, seed)
+        assert float(speed.max()) <= MAX_SPEED_CAP, f"{speed.max():.4f} m/s at scan {int(np.argmax(speed))}"
+        assert float(np.percentile(speed[speed > 0.01], 50)) > 0.9 * MAX_SPEED_CAP  # and it still goes at the cap
