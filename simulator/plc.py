@@ -26,6 +26,7 @@ import json
 import logging
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,6 +40,7 @@ from gateway.blocks import Feedback, SetpointBlock
 from gateway.client import EventLoop, Port, loop_factory, tag_client
 from gateway.tags import CommandMode, Fault, Status
 from service.core import ik
+from service.core.arm import MAX_POSTURE_RATE
 
 from . import operator as operator_file
 from . import start as start_file
@@ -46,7 +48,7 @@ from . import task as task_file
 from .body import true_body
 from .operator import Operator
 from .plc_program import Program
-from .record import RECORD_FLUSH
+from .record import RECORD_FLUSH, SPEED_WINDOW
 from .scenarios import SCENARIOS
 from .world import SUBSTEPS, CellWorld
 
@@ -57,6 +59,16 @@ SPEED_TOLERANCE = 1.02  # setpoint speed accepted up to this share of the cap [-
 # The IK target moves at most this share of the cap: the servo's tracking error stays within the rest, so the
 # tool's own speed keeps under the cap (measured over 20 ms, as the report does: at most 0.245 m/s).
 SPEED_MARGIN = 0.98  # [-]
+# ... and the governor on the measured tool: the IK target lies within this share of the cap times the window of
+# where the tool was one window (``record.SPEED_WINDOW``, the report's) before the end of the scan. A tool that lags
+# its target (the service's setpoint paused a scan, the arm stood) catches up no faster than the cap (measured
+# before: 0.258 m/s over 20 ms in the cell).
+SPEED_GOVERNOR = 0.98  # [-]
+TIME_TOLERANCE = 1e-9  # two times on the physics clock this close are the same [s]
+# The posture the IK holds moves at most this fast on any joint: the service's plans blend theirs at MAX_POSTURE_RATE
+# (1 rad/s) at most, and send it every 10 ms; taken a step at a time, the elbow's null-space motion leaked into the
+# tool (0.256 m/s over 20 ms with the governor); spread over the scans it does not, and a plan is never lagged.
+POSTURE_RATE = 2.0 * MAX_POSTURE_RATE  # [rad/s]
 AT_TARGET = 0.002  # tool within this of the setpoint, at rest, is at target [m]
 MAX_CATCH_UP = 3  # a late scan advances the physics (and the arm's speed limit) by at most this many periods [-]
 START_POLL = 0.02  # until the scenario's start is written, the scan looks for it this often [s]
@@ -105,12 +117,15 @@ class Plc:
     target: np.ndarray | None = None
     ik_target: np.ndarray | None = None  # the speed-limited point the arm is driven to [m]
     q_ik: np.ndarray | None = None  # the IK's last solution: the seed of the next [rad]
+    held_posture: np.ndarray | None = None  # the posture the IK held last, rate-limited (None: the present joints)
     last_scan: float | None = None  # monotonic time of the last scan [s]
     elapsed: float = 0.0  # since the last scan, as the physics advances it: 1 to MAX_CATCH_UP periods (0: one) [s]
     sim_time: float = 0.0  # the physics' clock [s]
     status: int = 0
     fault: int = 0
     stop: asyncio.Event = field(default_factory=asyncio.Event)  # set by SIGTERM: finish the scan, then end
+    # the measured tool at the start of each recent scan, on the physics clock: (sim_time [s], tool [m])
+    tool_history: deque[tuple[float, np.ndarray]] = field(default_factory=deque)
 
 
 def build_plc(settings: PlcSettings) -> Plc:
@@ -134,12 +149,45 @@ def check_setpoint(sp: SetpointBlock, settings: PlcSettings) -> Fault:
     return Fault.NONE
 
 
+def governed(plc: Plc, target: np.ndarray) -> np.ndarray:
+    """``target`` [m] within ``SPEED_GOVERNOR`` of the cap times the window of where the tool was a window ago.
+
+    The anchor is the latest measured tool at least ``SPEED_WINDOW`` of physics time before the end
+    of this scan; none yet (the start): ``target`` as it is.
+    """
+    end = plc.sim_time + (plc.elapsed or plc.settings.scan_period)
+    anchor = None
+    for t, p in plc.tool_history:
+        if t > end - SPEED_WINDOW + TIME_TOLERANCE:  # the physics clock is a sum of periods: exactly a window back
+            break
+        anchor = (t, p)
+    if anchor is None:
+        return target
+    reach = SPEED_GOVERNOR * plc.settings.speed_cap * (end - anchor[0])
+    d = target - anchor[1]
+    n = float(np.linalg.norm(d))
+    return target if n <= reach else anchor[1] + d * (reach / n)
+
+
+def held_posture(plc: Plc, sent: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """The posture [rad] the IK holds this scan: the one ``sent`` (all 0: ``present``), at most ``POSTURE_RATE`` on."""
+    target = np.asarray(sent, dtype=float) if np.any(sent != 0.0) else np.asarray(present, dtype=float)
+    if plc.held_posture is None:
+        return target
+    step = POSTURE_RATE * (plc.elapsed or plc.settings.scan_period)
+    return np.asarray(plc.held_posture + np.clip(target - plc.held_posture, -step, step))
+
+
 def scan_logic(plc: Plc, sp: SetpointBlock, now: float) -> np.ndarray:
     """One scan of the controller rules; returns the joint targets [rad]."""
     hb, seq, mode = sp.heartbeat, sp.command_seq, sp.mode
     if hb != plc.last_hb:
         plc.last_hb, plc.last_hb_change = hb, now
     w = plc.world
+    tool = w.tool()
+    plc.tool_history.append((plc.sim_time, tool))
+    while len(plc.tool_history) > 2 and plc.tool_history[1][0] <= plc.sim_time - 2 * SPEED_WINDOW:
+        plc.tool_history.popleft()
     status = 0
     if now - plc.last_hb_change > plc.settings.watchdog and not plc.tripped:
         plc.tripped, plc.trip_seq = True, seq
@@ -172,25 +220,25 @@ def scan_logic(plc: Plc, sp: SetpointBlock, now: float) -> np.ndarray:
     if hold:
         if plc.q_hold is None:
             plc.q_hold = w.joints()
-        plc.ik_target, plc.q_ik = None, None
+        plc.ik_target, plc.q_ik, plc.held_posture = None, None, None
         q = plc.q_hold
     else:
         plc.q_hold = None
         # The controller's own speed limit: the IK target moves at most the capped speed over the time since the
         # last scan (``elapsed``, which the physics advances too). Per scan, a late scan would leave the arm behind
         # for good when the setpoint itself moves at the cap (measured: 5 mm, 20 ms of T_r, after a few late scans).
-        here = plc.ik_target if plc.ik_target is not None else w.tool()
+        here = plc.ik_target if plc.ik_target is not None else tool
         step = plc.target - here
         limit = SPEED_MARGIN * plc.settings.speed_cap * (plc.elapsed or plc.settings.scan_period)
         n = float(np.linalg.norm(step))
-        plc.ik_target = here + (step * (limit / n) if n > limit else step)
+        plc.ik_target = governed(plc, here + (step * (limit / n) if n > limit else step))
         # The core's IK, the one the service predicts the arm with: the posture it holds comes with the setpoint
         # (all zeros: none given, the present joints are held).
         seed = plc.q_ik if plc.q_ik is not None else w.joints()
-        posture = sp.posture if np.any(sp.posture != 0.0) else seed
-        plc.q_ik, _ = ik.solve(plc.ik_target, seed, posture)
+        plc.held_posture = held_posture(plc, sp.posture, seed)
+        plc.q_ik, _ = ik.solve(plc.ik_target, seed, plc.held_posture)
         q = plc.q_ik
-    if plc.target is not None and float(np.linalg.norm(w.tool() - plc.target)) < AT_TARGET:
+    if plc.target is not None and float(np.linalg.norm(tool - plc.target)) < AT_TARGET:
         status |= Status.AT_TARGET
     plc.status = int(status)
     return q
@@ -266,6 +314,7 @@ async def run_plc(plc: Plc) -> None:
                                     "tool": fb.tool.tolist(), "joints": [round(float(v), 6) for v in fb.joints],
                                     "setpoint": sp.position.tolist(),
                                     "setpoint_v": sp.velocity.tolist(), "setpoint_a": sp.acceleration.tolist(),
+                                    "posture": [round(float(v), 6) for v in sp.posture],
                                     "separation": sp.min_separation, "s_p": sp.protective_separation,
                                     "override": sp.speed_override, "mode": int(sp.mode),
                                     "human_distance": distance, "lateness": max(now - next_t, 0.0),

@@ -33,6 +33,9 @@ class RecordRow(BaseModel):
     setpoint: Vec3 = Field(description="the commanded tool position the scan read [m]")
     setpoint_v: Vec3 = Field(description="... its velocity [m/s]")
     setpoint_a: Vec3 = Field(description="... its acceleration [m/s^2]")
+    posture: tuple[float, float, float, float, float, float, float] = Field(
+        description="the posture the scan's IK held the arm's redundancy to, as the service sent it (all 0: the "
+                    "present joints) [rad]")
     mode: int = Field(description="the commanded mode: 0 hold, 1 run, 2 protective stop [-]")
     override: float = Field(description="the commanded speed override [0, 1]")
     separation: float = Field(description="the service's monitored separation, arm to envelope, as commanded [m]")

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .station import Station, operator_of
 from .task import Goal, Task
 
 Vec3 = tuple[float, float, float]
@@ -43,6 +44,8 @@ class Scenario:
     transitions: tuple[float, ...] | None = None  # per key: the time to move into it [s] (default ``transition``)
     goals: tuple[Vec3, ...] = field(default=())  # a cyclic task's goals [m]
     dwell: float = 0.0  # ... and the dwell at each [s]
+    order: str = "fixed"  # ... in the order written, or "any"
+    station: Station | None = None  # the operator's station it was drawn from, if any
 
     @property
     def task(self) -> Task:
@@ -50,7 +53,8 @@ class Scenario:
         if not self.goals:
             return Task.single(self.start, self.goal, self.move_at)
         return Task(start=self.start, goals=tuple(Goal(at=g) for g in self.goals), dwell=self.dwell, repeats=None,
-                    first_move_at=self.move_at, move_timeout=25.0, duration=self.duration)
+                    first_move_at=self.move_at, move_timeout=25.0, duration=self.duration,
+                    order=self.order)  # type: ignore[arg-type]
 
     def human_at(self, t: float) -> Pose | None:
         """Head and wrists [m] at scenario time ``t`` [s]; None while nobody is in the cell."""
@@ -239,10 +243,51 @@ def collab(seed: int = 1, side: str = "y+", duration: float = COLLAB_SECONDS, na
 COLLAB = collab(name="collab")
 
 
+# Production (issue 34): the operator at his own bench beside the cell, a shared fixture at the cell's edge nearest
+# him, the robot's own work (feeders, storage) in the rest of the cell. Laid out with the bench on the y+ side.
+# The bench: the operator at rest (wrists at y 1.0 m) is 0.50 m and more from the arm at every feeder goal, beyond
+# S_p at the speed cap (0.45 m at T_r 0.05 s), and 0.33 m from it at the fixture's goals (slowed to about 0.15 m/s).
+PRODUCTION_SECONDS = COLLAB_SECONDS
+_BENCH_HEAD = (0.3, 1.2, 0.62)
+_BENCH_LEFT, _BENCH_RIGHT = (0.42, 1.0, 0.2), (0.18, 1.0, 0.2)
+_FIXTURE = ((0.18, 0.47, 0.08), (0.42, 0.53, 0.16))  # the fixture's box, at the cell's y+ edge [m]
+_LEAN = (0.0, -0.12, -0.05)  # the head while a hand is in the fixture [m]
+# Written as a cobot program would run them: a feeder, then a slot of the fixture, and so on.
+_PRODUCTION_GOALS: tuple[Vec3, ...] = (
+    (0.1, 0.1, 0.15), (0.2, 0.42, 0.22), (0.5, 0.1, 0.15), (0.3, 0.44, 0.2), (0.1, 0.25, 0.4), (0.4, 0.42, 0.22),
+    (0.5, 0.25, 0.4), (0.3, 0.12, 0.45), (0.3, 0.22, 0.15))
+PRODUCTION_START: Vec3 = (0.3, 0.2, 0.35)
+
+
+def production_station(seed: int = 1, side: str = "y+", duration: float = PRODUCTION_SECONDS + 10.0) -> Station:
+    """The built-in station with the bench on ``side``, the operator's timing drawn with ``seed``."""
+    to_cell = SIDES[side]
+    lo, hi = (np.array(to_cell(c)) for c in _FIXTURE)
+    lean = np.array(to_cell(np.array(_LEAN) + np.array([0.3, 0.3, 0.0]))) - np.array(to_cell((0.3, 0.3, 0.0)))
+    return Station(seed=seed, duration=duration, head=_v3(to_cell(_BENCH_HEAD)), left_rest=_v3(to_cell(_BENCH_LEFT)),
+                   right_rest=_v3(to_cell(_BENCH_RIGHT)), fixture_lower=_v3(np.minimum(lo, hi)),
+                   fixture_upper=_v3(np.maximum(lo, hi)), lean=_v3(lean))
+
+
+def production(seed: int = 1, side: str = "y+", duration: float = PRODUCTION_SECONDS, order: str = "any",
+               name: str | None = None, station: Station | None = None) -> Scenario:
+    """The production scenario with the bench on ``side``, drawn with ``seed`` (or at ``station``), in ``order``."""
+    to_cell = SIDES[side]
+    st = station if station is not None else production_station(seed, side, duration + 10.0)
+    keys, spans = operator_of(st)
+    return Scenario(name or f"production-{side}-{seed}", start=_v3(to_cell(PRODUCTION_START)),
+                    goal=_v3(to_cell(_PRODUCTION_GOALS[0])), keys=keys, transitions=spans, duration=duration,
+                    goals=tuple(_v3(to_cell(g)) for g in _PRODUCTION_GOALS), dwell=COLLAB_DWELL, move_at=1.0,
+                    order=order, station=st)
+
+
+PRODUCTION = production(name="production")
+
+
 # Nobody in the cell: the tracker reports an empty cell (present: false) all along.
 EMPTY = Scenario("empty", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.3), keys=((0.0, None),))
 
 SOAK_SECONDS = 660.0  # ten minutes of moves after a minute of warm-up [s]
 SOAK = random_operator("soak", seed=7, duration=SOAK_SECONDS)
 
-SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH, EMPTY, SOAK, COLLAB)}
+SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH, EMPTY, SOAK, COLLAB, PRODUCTION)}

@@ -5,6 +5,7 @@ import pytest
 
 from gateway.blocks import SetpointBlock
 from gateway.tags import CommandMode
+from service.core.arm import HOME_POSTURE, PostureSchedule, posture_within_rate
 from service.core.trajectory import MAX_SPEED_CAP, via_points
 from simulator.plc import PlcSettings, build_plc, scan_logic
 from simulator.record import tool_speed
@@ -15,11 +16,13 @@ PATHS = [((0.1, 0.1, 0.5), (0.5, 0.4, 0.3)), ((0.1, 0.1, 0.1), (0.5, 0.5, 0.5)),
          ((0.1, 0.1, 0.5), (0.3, 0.45, 0.3), (0.5, 0.1, 0.2))]
 
 
-def _drive(path: tuple, speed: float, late_every: int, seed: int) -> np.ndarray:
+def _drive(path: tuple, speed: float, late_every: int, seed: int, swivel: float = 0.0) -> np.ndarray:
     """The tool speed [m/s] of every scan, the PLC following a trajectory at ``speed`` [m/s] as the service sends it.
 
-    Blocks every 10 ms (with up to 2 ms of jitter), scans every 4 ms, one in ``late_every`` three periods late
-    (the physics and the speed limit advance by what it missed, as in ``run_plc``).
+    Blocks every 10 ms (with up to 2 ms of jitter; one in ``late_every`` 10 to 20 ms late, as a service tick that
+    was late: the setpoint pauses, then jumps on), scans every 4 ms, one in ``late_every`` three periods late (the
+    physics and the speed limit advance by what it missed, as in ``run_plc``). With ``swivel`` [rad] the posture
+    sent with the setpoints blends the elbow's swivel (joint 3) in over the move, as a whole-arm plan's does.
     """
     s = PlcSettings()
     plc = build_plc(s)
@@ -28,6 +31,9 @@ def _drive(path: tuple, speed: float, late_every: int, seed: int) -> np.ndarray:
         plc.q_hold = plc.world.joints()
         plc.tripped, plc.trip_seq, plc.last_hb_change = False, -1, 0.0
         traj = via_points(np.array(path), max_speed=MAX_SPEED_CAP, max_acceleration=0.5)
+        end = HOME_POSTURE + np.array([0.0, 0.0, swivel, 0.0, 0.0, 0.0, 0.0])
+        posture = PostureSchedule(plc.world.joints(), posture_within_rate(plc.world.joints(), end, traj.duration),
+                                  traj.duration)
         k = speed / traj.peaks()[0]  # the trajectory timed to peak at ``speed`` (from rest it plans 92 % of the cap)
         rng = np.random.default_rng(seed)
         now, next_block, seq, rows, sp = 0.0, 0.0, 0, [], None
@@ -35,8 +41,10 @@ def _drive(path: tuple, speed: float, late_every: int, seed: int) -> np.ndarray:
             if now >= next_block:
                 p, v, a = traj.at_time(min(now * k, traj.duration))
                 seq += 1
-                sp = SetpointBlock(CommandMode.RUN, p, v * k, a * k * k, 1.0, heartbeat=seq, command_seq=seq)
-                next_block += SERVICE_TICK + rng.uniform(0.0, 0.002)
+                sp = SetpointBlock(CommandMode.RUN, p, v * k, a * k * k, 1.0, heartbeat=seq, command_seq=seq,
+                                   posture=posture.at(min(now * k, traj.duration)) if swivel else np.zeros(7))
+                next_block += SERVICE_TICK + rng.uniform(0.0, 0.002) + \
+                    (rng.uniform(0.01, 0.02) if rng.random() < 1.0 / late_every else 0.0)
             steps = SUBSTEPS * (3 if rng.random() < 1.0 / late_every else 1)
             plc.elapsed = steps * s.scan_period / SUBSTEPS
             assert sp is not None
@@ -52,8 +60,11 @@ def _drive(path: tuple, speed: float, late_every: int, seed: int) -> np.ndarray:
 
 @pytest.mark.parametrize("path", PATHS)
 @pytest.mark.parametrize("late_every", [5, 40])
-def test_the_tool_keeps_under_the_cap_every_scan_even_when_the_setpoint_moves_at_it(path, late_every):
-    for seed in range(2):
-        speed = _drive(path, MAX_SPEED_CAP, late_every, seed)
-        assert float(speed.max()) <= MAX_SPEED_CAP, f"{speed.max():.4f} m/s at scan {int(np.argmax(speed))}"
-        assert float(np.percentile(speed[speed > 0.01], 50)) > 0.9 * MAX_SPEED_CAP  # and it still goes at the cap
+@pytest.mark.parametrize("speed", [0.2, MAX_SPEED_CAP])
+def test_the_tool_keeps_under_the_cap_every_scan_even_when_the_setpoint_moves_at_it(path, late_every, speed):
+    # at the cap the PLC's limiter chases the setpoint every scan; at 0.2 m/s each block's step takes it 2 to 3
+    # scans, so its target stops and goes, and the arm's lag behind it is made up now and then; the elbow swivels
+    for seed, swivel in ((0, 0.0), (1, 1.5), (2, -1.5)):
+        measured = _drive(path, speed, late_every, seed, swivel)
+        assert float(measured.max()) <= MAX_SPEED_CAP, f"{measured.max():.4f} m/s at scan {int(np.argmax(measured))}"
+        assert float(np.percentile(measured[measured > 0.01], 50)) > 0.8 * speed  # and it keeps the speed asked
