@@ -314,7 +314,8 @@ async def run_plc(plc: Plc) -> None:
                                     "tool": fb.tool.tolist(), "joints": [round(float(v), 6) for v in fb.joints],
                                     "setpoint": sp.position.tolist(),
                                     "setpoint_v": sp.velocity.tolist(), "setpoint_a": sp.acceleration.tolist(),
-                                    "posture": [round(float(v), 6) for v in sp.posture],
+                                    "posture": [round(float(v), 6) for v in (
+                                        plc.held_posture if plc.held_posture is not None else np.zeros(7))],
                                     "separation": sp.min_separation, "s_p": sp.protective_separation,
                                     "override": sp.speed_override, "mode": int(sp.mode),
                                     "human_distance": distance, "lateness": max(now - next_t, 0.0),

@@ -34,8 +34,8 @@ class RecordRow(BaseModel):
     setpoint_v: Vec3 = Field(description="... its velocity [m/s]")
     setpoint_a: Vec3 = Field(description="... its acceleration [m/s^2]")
     posture: tuple[float, float, float, float, float, float, float] = Field(
-        description="the posture the scan's IK held the arm's redundancy to, as the service sent it (all 0: the "
-                    "present joints) [rad]")
+        description="the posture the scan's IK held the arm's redundancy to: the service's, rate-limited by the PLC "
+                    "(all 0 while the arm holds) [rad]")
     mode: int = Field(description="the commanded mode: 0 hold, 1 run, 2 protective stop [-]")
     override: float = Field(description="the commanded speed override [0, 1]")
     separation: float = Field(description="the service's monitored separation, arm to envelope, as commanded [m]")
