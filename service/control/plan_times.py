@@ -18,6 +18,9 @@ class PlanTimes:
     def __init__(self, kept: int = PLAN_TIMES_KEPT) -> None:
         self._times: deque[tuple[float, float, float, float, bool]] = deque(maxlen=kept)
         self.budget_cut = 0  # whole-arm plans whose detours the planning budget cut [-]
+        # choices among alternatives: (alternatives offered, judged in full, cut by the budget, to the result [s],
+        # in the planner [s])
+        self._choices: deque[tuple[int, int, bool, float, float]] = deque(maxlen=kept)
 
     def record(self, outcome: PlanOutcome) -> None:
         """A plan that came back (an error is not a planning time)."""
@@ -26,6 +29,31 @@ class PlanTimes:
                                 outcome.job.arm is not None))
             METRICS.plan_seconds.observe(outcome.seconds)
             self.budget_cut += bool(getattr(outcome.result, "budget_cut", False))  # whole-arm plans only
+            alternatives = getattr(outcome.result, "alternatives", None)
+            if alternatives is not None and len(alternatives) > 1:
+                self._choices.append((len(alternatives), int(outcome.result.judged),  # type: ignore[union-attr]
+                                      bool(outcome.result.budget_cut), outcome.seconds,  # type: ignore[union-attr]
+                                      outcome.compute))
+
+    def choices(self) -> dict[str, dict]:
+        """Choices among alternatives, by how many were offered.
+
+        For each: n, p50 / p99 / max to the result and p99 in the planner [ms], how many alternatives
+        each judged in full (a histogram), and how many the budget cut.
+        """
+        out: dict[str, dict] = {}
+        for k in sorted({c[0] for c in self._choices}):
+            rows = [c for c in self._choices if c[0] == k]
+            wall = np.array([c[3] for c in rows]) * 1e3
+            compute = np.array([c[4] for c in rows]) * 1e3
+            judged: dict[str, int] = {}
+            for c in rows:
+                judged[str(c[1])] = judged.get(str(c[1]), 0) + 1
+            out[str(k)] = {"n": len(rows), "p50": float(np.percentile(wall, 50)), "p99": float(np.percentile(wall, 99)),
+                           "max": float(wall.max()), "compute_p99": float(np.percentile(compute, 99)),
+                           "judged": dict(sorted(judged.items(), key=lambda kv: int(kv[0]))),
+                           "budget_cut": sum(c[2] for c in rows)}
+        return out
 
     def stats(self) -> dict[str, dict[str, float]]:
         """Planning time [ms], whole-arm and tool-only: in the planner, on a CPU, overall, and n.
@@ -48,4 +76,6 @@ class PlanTimes:
                              "p99_there": float(np.percentile(kept[:, 3], 99)), "n": float(len(kept))}
                 if whole:
                     out[name]["budget_cut"] = float(self.budget_cut)
+        if self._choices:
+            out["choice"] = self.choices()  # type: ignore[assignment]
         return out

@@ -34,3 +34,25 @@ def test_whole_arm_and_tool_only_plans_are_kept_apart_and_the_budget_cut_ones_co
     assert stats["whole_arm"]["max"] == 4.0 and stats["whole_arm"]["p99_wall"] > 4.9
     assert stats["whole_arm"]["p99_there"] == 0.5  # from the job's start to the planner's [ms]
     assert stats["tool_only"]["n"] == 1 and "budget_cut" not in stats["tool_only"]
+
+
+def test_choices_are_reported_by_the_alternatives_offered_with_how_many_were_judged_in_full() -> None:
+    from service.core.choice import OVER_BUDGET, Alternative, Choice
+
+    def choice(offered: int, judged: int, seconds: float) -> PlanOutcome:
+        alts = tuple(Alternative(i, 1.0, 2.0 if i < judged else float("nan"),
+                                 "slower" if i < judged else f"{OVER_BUDGET} 8 ms budget") for i in range(offered))
+        base = _outcome(True, ("chosen",))
+        return PlanOutcome(base.job, Choice(base.result, 0, alts), None, seconds=seconds, compute=seconds - 0.001)
+
+    times = PlanTimes()
+    for k in range(10):
+        times.record(choice(8, 2 if k < 9 else 8, 0.004 + 0.001 * k))
+    times.record(choice(3, 3, 0.003))
+    times.record(_outcome(True, ("chosen",)))  # one goal: not a choice
+    stats = times.stats()["choice"]
+    assert set(stats) == {"8", "3"}
+    eight = stats["8"]
+    assert eight["n"] == 10 and eight["judged"] == {"2": 9, "8": 1} and eight["budget_cut"] == 9
+    assert abs(eight["max"] - 13.0) < 1e-9 and 12.0 < eight["p99"] <= 13.0 + 1e-9 and abs(eight["p50"] - 8.5) < 1e-9
+    assert stats["3"]["judged"] == {"3": 1} and stats["3"]["budget_cut"] == 0
