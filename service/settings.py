@@ -53,6 +53,12 @@ class Settings(BaseSettings):
     # Where moves come from, one source at a time: "http" (POST /v1/moves) or "plc" (the PLC's job table, read from
     # the tags every tick); a move from the other is refused (409 over HTTP, a reason code over the tags).
     move_source: Literal["http", "plc"] = "http"
+    # The choice among a move's goals learns where and when the operator reaches (service/core/reach.py) and adds
+    # the expected wait for him at each goal to its predicted time; ``choice_stay``: how long an arm is taken to
+    # stay within his reach at a goal it goes to, the task's dwell and its getting away again, in that expectation
+    # (measured in the production cell: the dwell 0.5 s, out of the hand's way about 2 s later) [s].
+    reach_model: bool = True
+    choice_stay: float = Field(default=2.5, ge=0.0, le=60.0)
     ssm_human_speed_near: float = Field(default=2.0, gt=0.0, le=5.0)  # approach speed while S_p is within 0.5 m [m/s]
     ssm_stop_deceleration: float = Field(default=2.0, gt=0.0, le=20.0)  # monitored stop deceleration [m/s^2]
     ssm_intrusion: float = Field(default=DEFAULT_INTRUSION, ge=0.0, le=1.0)  # C [m]

@@ -25,15 +25,16 @@ from gateway.blocks import Feedback, SetpointBlock
 from gateway.tags import CommandMode, Status
 
 from ..core.arm_plan import ArmProblem
-from ..core.choice import time_bound
+from ..core.choice import blocking_distance, time_bound
 from ..core.geometry import FloatArray
 from ..core.pipeline import PlanProblem
+from ..core.reach import ReachModel
 from ..core.separation import arm_separation
 from ..settings import Settings
 from .clock import Now
 from .events import Event, EventLog
 from .follower import Pva, TrajectoryFollower
-from .human import HumanEstimate, HumanSample, HumanTracker, RejectedSample, TrackerSettings
+from .human import HumanEstimate, HumanSample, HumanTracker, Presence, RejectedSample, TrackerSettings
 from .latency import LatencyBudget
 from .monitor import MoveOffRule, SsmMonitor, SsmVerdict, measured_speed
 from .moves import Move, MoveRegistry, MoveState, Source
@@ -99,6 +100,9 @@ class Controller:
         self.latency = LatencyBudget(s.tick_period, s.plc_scan_period, s.human_max_age)
         self.robot = RobotObserver(s.plc_timeout)
         self.policy = ReplanPolicy(s)
+        self.reach = ReachModel()  # where and when the operator reaches, for the choice among goals
+        if s.reach_model:
+            self.policy.penalties = self._penalties
         self.log = EventLog()
         self.stops = StopLatch(self.log)
         self.mode = Mode.IDLE
@@ -131,7 +135,23 @@ class Controller:
                 self._protective_stop(f"human sensing fault: {exc.problem}", now)
             raise
         self.latency.record_arrival(est.age_on_arrival, est.received)
+        # where he is (not where his motion leads: a fast reach's track sweeps past where the hand stops)
+        self.reach.observe(now.mono, est.body if est.presence is Presence.PRESENT else None)
         return est
+
+    def _penalties(self, start: FloatArray, goals: FloatArray) -> FloatArray:
+        """What going to each of ``goals`` (k, 3) [m] now costs in waiting for the operator beyond the usual [s].
+
+        From the reach model (``ReachModel.excess``), for the time an arm setting off from ``start`` would spend
+        there: its least travel (``choice.time_bound``) and its stay (``Settings.choice_stay``); visits by the
+        blocking distance of now.
+        """
+        problem = PlanProblem(np.clip(start, self.settings.box_lo, self.settings.box_hi), goals[0])
+        # the monitor stops an arm as the hand sets off, a prediction horizon before it arrives: that much sooner too
+        lead = self.settings.prediction_horizon
+        horizons = np.array([time_bound(problem, g) for g in goals]) + self.settings.choice_stay + lead
+        blocking = blocking_distance(self._arm_problem(np.zeros(7), np.zeros(7)))
+        return self.reach.excesses(goals, blocking, horizons, self.last_tick if self.last_tick is not None else 0.0)
 
     def request_move(self, goals: FloatArray, key: str | None, now: Now, source: Source = Source.HTTP) -> Move:
         """A move to ``goals`` [m] ((3,): one goal; (k, 3): any of them), or the one a request with its key made.

@@ -9,8 +9,9 @@ again only when the human data has changed or half a second has passed.
 
 A move with alternatives is planned as a choice (``core.choice``): from rest every start
 chooses again (the current goal kept unless it is blocked, has no plan that may start, or is
-much slower), and in motion a new human estimate that blocks the current goal asks for a choice
-ahead on the trajectory, which switches to another goal only with a verified plan to it.
+much slower), and in motion a new human estimate that blocks the current goal, or makes another
+much better (the operator just left it: ``_better_goal``), asks for a choice ahead on the
+trajectory, which switches to another goal only with a verified plan to it.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..core.arm import ArmPath
 from ..core.arm_plan import ArmProblem
-from ..core.choice import STOPS_AT_ONCE, MoveOff, blocking, initial_direction
+from ..core.choice import STOPS_AT_ONCE, SWITCH_GAIN, MoveOff, blocking, initial_direction, time_bound
 from ..core.envelope import Envelope
 from ..core.geometry import FloatArray
 from ..core.pipeline import PlanProblem
@@ -90,6 +91,8 @@ class ReplanPolicy:
         self._refused: tuple[FloatArray, float] | None = None  # the last start the monitor refused: direction, speed
         self._start_version = -1
         self._last_goal_check = -np.inf  # monotonic [s]: the last choice in motion for a blocked goal
+        # the expected wait for the operator at each of a move's goals from a start [m] (the controller's reach model)
+        self.penalties: Callable[[FloatArray, FloatArray], FloatArray | None] | None = None
 
     def _problem(self, start: FloatArray, goal: FloatArray, est: HumanEstimate, margin: float = 0.0,
                  v: FloatArray | None = None, a: FloatArray | None = None) -> PlanProblem:
@@ -113,8 +116,10 @@ class ReplanPolicy:
         """The job for ``problem``; for a ``move`` with alternatives, a choice among its goals."""
         whole = arm(seed, posture) if arm is not None and seed is not None and posture is not None else None
         if move is not None and move.alternatives and whole is not None:
+            penalties = self.penalties(problem.start, move.goals) if self.penalties is not None else None
             return PlanJob(ctx, problem, whole, strategy="direct" if self.fixed_path else "auto", goals=move.goals,
-                           current=move.goal_index if move.committed else None, move_off=move_off)
+                           current=move.goal_index if move.committed else None, move_off=move_off,
+                           penalties=penalties)
         if self.fixed_path:
             return PlanJob(ctx, problem, strategy="direct")
         return PlanJob(ctx, problem, whole)
@@ -168,8 +173,12 @@ class ReplanPolicy:
         here = follower.joints_at(follower.tau)
         here = joints if here is None else here
         if purpose is None and new_sample and move.alternatives and arm is not None and here is not None and \
-                now.mono - self._last_goal_check >= GOAL_BLOCKED_PERIOD and blocking(move.goal, arm(here, here)):
-            self._last_goal_check, purpose = now.mono, "goal blocked"
+                now.mono - self._last_goal_check >= GOAL_BLOCKED_PERIOD:
+            self._last_goal_check = now.mono
+            if blocking(move.goal, arm(here, here)):
+                purpose = "goal blocked"
+            elif self._better_goal(move, follower):
+                purpose = "better goal"
         if purpose is None and move.state is MoveState.PLANNING:
             purpose = "new move"
         shortcut_due = now.mono - self._last_shortcut >= SHORTCUT_PERIOD
@@ -193,6 +202,25 @@ class ReplanPolicy:
             # of a plan (measured: 90 to 240 ms with them, 30 ms without), and a detour is no shortcut
             job = replace(job, arm=replace(job.arm, detours=(0.0,)))
         return job
+
+    def _better_goal(self, move: Move, follower: TrajectoryFollower) -> bool:
+        """True when another of ``move``'s goals may be worth turning to.
+
+        By its least travel from here and what the operator's reach costs there (``penalties``), it is
+        ``SWITCH_GAIN`` sooner than what is left to the current one. The choice asked for decides (it
+        turns only for a verified plan predicted that much sooner).
+        """
+        if self.penalties is None or follower.traj is None:
+            return False
+        p, _, _ = follower.planned()
+        extra = self.penalties(p, move.goals)
+        if extra is None:
+            return False
+        here = PlanProblem(np.clip(p, self.settings.box_lo, self.settings.box_hi), move.goal)
+        left = follower.remaining_time() + float(extra[move.goal_index])
+        others = [time_bound(here, g) + float(e) for k, (g, e) in enumerate(zip(move.goals, extra, strict=True))
+                  if k != move.goal_index]
+        return bool(others) and min(others) < left - SWITCH_GAIN
 
     def _way_blocked(self, follower: TrajectoryFollower, measured: Envelope) -> bool:
         """True when the rest of the followed trajectory comes within the clearance of ``measured``."""
@@ -235,7 +263,7 @@ class ReplanPolicy:
                 return Decision(Action.WAIT, why, index=index)
             return Decision(Action.START, trajectory=traj, arm=path, index=index, switch=switch)
         if traj is None:
-            if ctx.purpose in ("shortcut", "goal blocked"):
+            if ctx.purpose in ("shortcut", "goal blocked", "better goal"):
                 return Decision(Action.DROP)  # the way on is the one it was: no other goal to switch to now
             if measured is not None and not self._way_blocked(follower, measured):
                 self._replan_after = now + REPLAN_BACKOFF
@@ -244,7 +272,7 @@ class ReplanPolicy:
         if ctx.purpose == "shortcut" and follower.traj is not None and ctx.tau_switch is not None and \
                 traj.duration >= follower.traj.duration - ctx.tau_switch - SHORTCUT_GAIN:
             return Decision(Action.DROP)  # a shortcut is taken only if it arrives SHORTCUT_GAIN earlier
-        if ctx.purpose == "goal blocked" and index == outcome.job.current:
+        if ctx.purpose in ("goal blocked", "better goal") and index == outcome.job.current:
             return Decision(Action.DROP)  # no other goal is predicted sooner with a verified plan: go on
         if ctx.tau_switch is None or follower.tau > ctx.tau_switch:
             self._checked_version = -1  # check the trajectory against the human again at the next tick

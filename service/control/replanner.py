@@ -80,6 +80,7 @@ class PlanJob:
     goals: FloatArray | None = None  # (k, 3) [m]
     current: int | None = None
     move_off: MoveOff | None = None
+    penalties: FloatArray | None = None  # (k,) the expected wait for the operator at each goal (core.reach) [s]
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +108,7 @@ def auto_planner(model: WaypointProposer | None) -> Planner:
     def run(job: PlanJob) -> PlanResult | ArmPlan | Choice:
         if job.goals is not None and job.arm is not None:
             return choose(job.problem, job.goals, job.arm, model, job.current, direct_only=job.strategy == "direct",
-                          move_off=job.move_off)
+                          move_off=job.move_off, penalties=job.penalties)
         if job.arm is not None:
             return plan_arm(job.problem, job.arm, model)
         return plan(job.problem, job.strategy, model)

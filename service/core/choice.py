@@ -10,14 +10,20 @@ service knows where the operator is and what the separation monitoring will allo
    S_p of an arm arriving there at the creep speed, straight at the person, and the update band)
    would stop the arm on its way in or trap it once there: it is not judged while another is free.
 3. **Judged in full, soonest bound first** (the current goal first when re-choosing): the whole-arm
-   candidates of ``arm_plan.judge_arm`` (or, for a program without planning, the straight move of
-   ``judge_direct``), ranked by the time the monitor is predicted to allow. A goal is not judged
-   when its bound cannot beat the best predicted so far (it could not be chosen), nor once the
-   time spent and the longest judgement so far would not fit in ``ArmProblem.budget`` (an anytime
-   rule, as for the detours: the first goal is always judged; the cut shows in the verdicts).
+   plan of ``arm_plan.judge_arm`` without its detours (or, for a program without planning, the
+   straight move of ``judge_direct``), ranked by the time the monitor is predicted to allow. A goal
+   is not judged when its bound cannot beat the best predicted so far (it could not be chosen), nor
+   once the time spent and the longest judgement so far would not fit in ``ArmProblem.budget`` less
+   ``CERTIFY_RESERVE`` (an anytime rule, as for the detours: the first goal is always judged; the
+   cut shows in the verdicts). The first goal judged gets its detours (farther from the person) as
+   ``plan_arm`` gives them, within that budget, the others not; the goal ahead, if it is another and
+   the monitor slows it, then gets them too, budget permitting. A single goal is planned as
+   ``plan_arm`` plans it.
 4. **From rest**, a goal whose first motion the monitor would refuse (``move_off``), or that the
    monitor is predicted to stop within ``STOPS_AT_ONCE`` of its start, ranks after every goal the
    arm may go to now.
+   With ``penalties`` (the expected wait for the operator at each goal, ``core.reach``), a goal's
+   time is its prediction plus its penalty, in the ranking, the pruning and the hysteresis alike.
 5. **Hysteresis.** When re-choosing (``current``), another goal wins only if the current one is
    blocked, has no plan that may start, or the other is predicted to arrive (a finite time: not
    a plan the monitor stops too) ``SWITCH_GAIN`` sooner.
@@ -35,16 +41,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .arm_plan import ArmPlan, ArmProblem, Judgement, certify_best, judge_arm, judge_direct, progress
+from .arm_plan import DETOUR_WORTH, ArmPlan, ArmProblem, Judgement, certify_best, judge_arm, judge_direct, progress
 from .geometry import FloatArray
 from .kinematics import LINK_RADII
 from .pipeline import PlanProblem, PlanStatus, WaypointProposer
 from .ssm import CREEP_SPEED, protective_separation
-from .trajectory import Trajectory, via_points
+from .trajectory import HEADROOM, RAMP_PEAK_FACTOR, Trajectory
 
 SWITCH_GAIN = 1.0  # another goal replaces the current one only this much sooner, unless the current is blocked [s]
 STOPS_AT_ONCE = 0.3  # from rest, a plan the monitor is predicted to stop within this of its start is no start [s]
 FIRST_MOTION = 0.2  # a trajectory from rest heads where its first this much of time takes it [s]
+BOUND_SLACK = 0.02  # the time law's straight line in closed form over-estimates its fitted duration by at most this [-]
+# Of the planning budget, what is kept for the winner's certification between its samples after the judging (measured:
+# p99 1.6 ms of the choices among eight in the production cell) [s].
+CERTIFY_RESERVE = 0.002
 
 #: Why a standing arm may not move off along a direction [m] at up to a peak speed [m/s] (None: it may).
 MoveOff = Callable[[FloatArray, float], "str | None"]
@@ -65,6 +75,7 @@ class Alternative:
     bound: float  # no plan reaches it sooner [s]
     predicted: float  # at the monitor's predicted override [s] (inf: it stops, or no plan; nan: not judged)
     verdict: str  # "chosen", "slower", "blocked: ...", "no plan: ...", "not judged: ...", "refused: ..."
+    penalty: float = 0.0  # the expected wait for the operator there, added to its time in the ranking [s]
 
     @property
     def judged(self) -> bool:
@@ -170,16 +181,30 @@ def blocking(goal: FloatArray, arm: ArmProblem) -> str | None:
 def time_bound(problem: PlanProblem, goal: FloatArray) -> float:
     """No trajectory of this planner reaches ``goal`` [m] from ``problem``'s start sooner than this [s].
 
-    From rest, the straight move at the time law's limits (a longer path, or one that turns, takes
-    longer); from a moving start, the distance at the speed cap.
+    From rest, the time law's straight line in closed form: smoothstep ramps (peak acceleration
+    1.5 dv / T) at ``HEADROOM`` of the limits, and a cruise between them; the timing fitted to the
+    limits makes it at most 2 % shorter (``BOUND_SLACK``: measured 1.9 % over random straight
+    moves), and a longer path, or one that turns, takes longer. From a moving start, the distance at
+    the speed cap.
     """
-    goal = np.asarray(goal, float)
-    d = float(np.linalg.norm(goal - problem.start))
+    d = float(np.linalg.norm(np.asarray(goal, float) - problem.start))
     moving = float(np.linalg.norm(problem.start_velocity)) > 1e-9 or \
         float(np.linalg.norm(problem.start_acceleration)) > 1e-9
-    if moving or d < 1e-9:
+    if moving:
         return d / problem.max_speed
-    return via_points(np.stack([problem.start, goal]), problem.max_speed, problem.max_acceleration).duration
+    v, a = HEADROOM * problem.max_speed, HEADROOM * problem.max_acceleration
+    ramp = RAMP_PEAK_FACTOR * v / a  # a ramp from rest to v [s]; it covers v ramp / 2
+    t = d / v + ramp if d >= v * ramp else 2.0 * RAMP_PEAK_FACTOR * math.sqrt(a * d / RAMP_PEAK_FACTOR) / a
+    return (1.0 - BOUND_SLACK) * t
+
+
+def _slowed(j: Judgement) -> bool:
+    """True when the monitor is predicted to slow ``j``'s best candidate by more than ``DETOUR_WORTH``, or stop it."""
+    best = j.best
+    if best is None:
+        return False
+    cand = best[0]
+    return cand.stops_at is not None or cand.predicted > cand.duration * (1.0 + DETOUR_WORTH)
 
 
 def _startable(j: Judgement, from_rest: bool, move_off: MoveOff | None) -> str | None:
@@ -200,16 +225,20 @@ def _startable(j: Judgement, from_rest: bool, move_off: MoveOff | None) -> str |
 
 
 def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: WaypointProposer | None = None,
-           current: int | None = None, direct_only: bool = False, move_off: MoveOff | None = None) -> Choice:
+           current: int | None = None, direct_only: bool = False, move_off: MoveOff | None = None,
+           penalties: FloatArray | None = None) -> Choice:
     """The goal of ``goals`` (k, 3) [m] predicted to be reached soonest from ``problem``'s start, planned and verified.
 
     ``current``: the goal chosen before (re-choosing: it is kept unless blocked, without a plan that
     may start, or ``SWITCH_GAIN`` slower than another). ``direct_only``: judge the straight move
     only (``judge_direct``: a program without planning). ``move_off``: the monitor's rule for a
-    standing arm (from rest).
+    standing arm (from rest). ``penalties`` (k,) [s]: added to each goal's time.
     """
     goals = np.asarray(goals, float).reshape(-1, 3)
     k = len(goals)
+    extra = np.zeros(k) if penalties is None else np.asarray(penalties, float).reshape(k)
+    plain = replace(arm, detours=(0.0,))  # an alternative judged on its own plan, without detours
+    budget = arm.budget - CERTIFY_RESERVE  # the winner's certification comes after the judging
     began = arm.clock()
     since = began if arm.sent is None else min(arm.sent, began)
     from_rest = float(np.linalg.norm(problem.start_velocity)) <= 1e-9 and \
@@ -218,15 +247,16 @@ def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: W
     blocked = [blocking(g, arm) if k > 1 else None for g in goals]
     if all(b is not None for b in blocked):
         blocked = [None] * k  # every goal is blocked: each is judged as a single goal would be (the monitor decides)
-    order = sorted(range(k), key=lambda i: (i != current, blocked[i] is not None, bounds[i]))
+    order = sorted(range(k), key=lambda i: (i != current, blocked[i] is not None, bounds[i] + extra[i]))
     verdicts: dict[int, Alternative] = {}
     judgements: dict[int, Judgement] = {}
     refusals: dict[int, str] = {}
     longest = 0.0
 
     def predicted(i: int) -> float:
+        """Goal ``i``'s time: its prediction and its penalty (inf: no plan, or refused) [s]."""
         j = judgements.get(i)
-        return float("inf") if j is None or j.best is None or i in refusals else j.best[0].predicted
+        return float("inf") if j is None or j.best is None or i in refusals else j.best[0].predicted + extra[i]
 
     def to_beat() -> float:
         """The predicted time an unjudged goal must beat to be chosen [s]."""
@@ -242,19 +272,24 @@ def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: W
             verdicts[i] = Alternative(i, bounds[i], float("nan"), hopeless)
             continue
         if blocked[i] is not None:
-            verdicts[i] = Alternative(i, bounds[i], float("nan"), blocked[i] or "")
+            verdicts[i] = Alternative(i, bounds[i], float("nan"), blocked[i] or "", extra[i])
             continue
         if judgements:
-            if bounds[i] >= to_beat():
+            if bounds[i] + extra[i] >= to_beat():
                 verdicts[i] = Alternative(i, bounds[i], float("nan"),
-                                          f"not judged: no plan reaches it sooner than {bounds[i]:.2f} s")
+                                          f"not judged: no plan reaches it sooner than {bounds[i]:.2f} s", extra[i])
                 continue
-            if (arm.clock() - since) + longest > arm.budget:
-                verdicts[i] = Alternative(i, bounds[i], float("nan"), f"{OVER_BUDGET} {arm.budget * 1e3:.0f} ms budget")
+            if (arm.clock() - since) + longest > budget:
+                verdicts[i] = Alternative(i, bounds[i], float("nan"), f"{OVER_BUDGET} {arm.budget * 1e3:.0f} ms budget",
+                                          extra[i])
                 continue
         t0 = arm.clock()
         sub = replace(problem, goal=goals[i])
-        j = judge_direct(sub, arm) if direct_only else judge_arm(sub, arm, proposer)
+        # a single goal is planned as plan_arm plans it, detours and all; of several, the first judged (the current,
+        # or the soonest) so too within the choice's budget, the others on their own plans
+        first_judged = not judgements
+        j = judge_direct(sub, arm) if direct_only else judge_arm(
+            sub, arm if k == 1 else (replace(arm, budget=budget) if first_judged else plain), proposer)
         longest = max(longest, arm.clock() - t0)
         judgements[i] = j
         if j.first is not None and j.first.status is PlanStatus.START_IN_ENVELOPE:
@@ -268,9 +303,19 @@ def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: W
         if j.best is None:
             return (3.0, 0.0, bounds[i])
         key = progress(j.best)
-        return (2.0 if i in refusals else key[0], key[1], bounds[i])
+        return (2.0 if i in refusals else key[0], key[1] + (extra[i] if key[0] == 0.0 else 0.0), bounds[i])
 
     ranked = sorted(judgements, key=rank)
+    if k > 1 and not direct_only and ranked and ranked[0] != order[0] and _slowed(judgements[ranked[0]]) and \
+            (arm.clock() - since) + longest <= budget:
+        # the goal ahead is slowed by the monitor: its detours, farther from the person, may arrive sooner
+        i = ranked[0]
+        judgements[i] = judge_arm(replace(problem, goal=goals[i]), arm, proposer)
+        why = _startable(judgements[i], from_rest, move_off)
+        refusals.pop(i, None)
+        if why is not None:
+            refusals[i] = why
+        ranked = sorted(judgements, key=rank)
     switch = ""
     if current is not None and current in judgements and ranked and ranked[0] != current:
         cur_ok = blocked[current] is None and current not in refusals and judgements[current].best is not None
@@ -303,7 +348,8 @@ def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: W
             verdict = refusals[i]
         else:
             verdict = "slower"
-        verdicts[i] = Alternative(i, bounds[i], predicted(i) if j.best is not None else float("inf"), verdict)
+        verdicts[i] = Alternative(i, bounds[i], predicted(i) if j.best is not None else float("inf"), verdict,
+                                  extra[i])
     alternatives = tuple(verdicts[i] for i in range(k))
     if plan is None:
         first = judgements[order[0]] if order and order[0] in judgements else None

@@ -197,3 +197,32 @@ def test_two_goals_that_both_stop_are_no_reason_to_switch():
     for current in (0, 1):
         kept = choose(problem, goals, arm, current=current)
         assert kept.ok and kept.index == current and kept.switch == ""
+
+
+def test_a_penalty_for_the_operators_coming_back_makes_another_goal_sooner():
+    # nobody near now: the soonest goal wins, unless the operator is expected back there within its visit
+    arm, env = _arm(None)
+    bounds = [time_bound(_problem(env), g) for g in GOALS]
+    soonest = int(np.argmin(bounds))
+    free = choose(_problem(env), GOALS, arm)
+    assert free.index == soonest
+    penalties = np.zeros(len(GOALS))
+    penalties[soonest] = 5.0
+    c = choose(_problem(env), GOALS, arm, penalties=penalties)
+    assert c.ok and c.index != soonest and c.alternatives[soonest].penalty == 5.0
+    # its bound and its penalty do not beat the chosen one's time: not even judged
+    assert not c.alternatives[soonest].judged and "sooner" in c.alternatives[soonest].verdict
+    # re-choosing: the penalty counts against the current goal as against any
+    kept = choose(_problem(env), GOALS, arm, current=soonest, penalties=penalties)
+    assert kept.index != soonest and "predicted" in kept.switch
+
+
+def test_the_time_bound_is_never_above_the_time_law_and_close_to_it():
+    from service.core.trajectory import via_points
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        a, b = rng.uniform(0.05, 0.55, 3), rng.uniform(0.05, 0.55, 3)
+        exact = via_points(np.stack([a, b]), 0.25, 0.5).duration
+        bound = time_bound(PlanProblem(a, b), b)
+        assert bound <= exact + 1e-9 and bound >= 0.96 * exact
