@@ -20,6 +20,7 @@ import numpy as np
 
 from service.control.replanner import PlanJob, auto_planner, recorded_jobs
 from service.core.arm_plan import ArmPlan
+from service.core.choice import Choice
 from service.mlp import load_or_warn
 from service.settings import Settings
 
@@ -61,13 +62,17 @@ def replay(directories: list[Path], repeat: int = 3, idle: float = IDLE) -> dict
         job = r["job"]
         ms = _cpu_ms(run, job, repeat)
         result = run(job)
-        assert isinstance(result, ArmPlan)
+        choice = result if isinstance(result, Choice) else None  # a move with alternatives: its chosen plan
+        plan = choice.plan if choice is not None else result
+        assert isinstance(plan, ArmPlan)
         jobs.append({
             "purpose": job.context.purpose, "moving": bool(np.linalg.norm(job.problem.start_velocity) > 1e-9),
             "cell_ms": r["compute"] * 1e3, "cell_cpu_ms": r["cpu"] * 1e3, "alone_cpu_ms": ms,
-            "planner": result.planner, "ok": result.ok,
-            "candidates": [(c.detour, c.planner, c.verdict) for c in result.candidates],
-            "tool_us": {k: round(v) for k, v in result.result.timings_us.items()},
+            "planner": plan.planner, "ok": result.ok,
+            "candidates": [(c.detour, c.planner, c.verdict) for c in plan.candidates],
+            "tool_us": {k: round(v) for k, v in plan.result.timings_us.items()},
+            "alternatives": len(choice.alternatives) if choice is not None else 1,
+            "judged": choice.judged if choice is not None else 1,
         })
     for r, j in zip(records, jobs, strict=True):
         time.sleep(idle)

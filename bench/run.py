@@ -3,7 +3,7 @@
 Planning latency p50/p99 of the forced strategies on the public scenarios, search against
 OMPL, the time law against Ruckig, the capsule distance kernel against python-fcl called pair
 by pair on the same batch, the cell's reaction time with real processes (``bench.reaction``),
-and the collaborative throughput of each policy beside a working operator (``bench.collab``).
+and the throughput of each policy beside the production and the stress operator (``bench.collab``).
 """
 
 from __future__ import annotations
@@ -269,10 +269,10 @@ def main(argv: list[str] | None = None) -> int:
     print(write_report(a.out, planning, distance, threads, len(scen), a.repeats, reactions, peers,
                               ompl))
     if a.collab_seconds > 0:  # the cell with an operator at work, every policy side by side (bench.collab)
-        results = collab.measure(a.collab_seconds)
+        results, latency = collab.measure(a.collab_seconds)
         summ = collab.summary(results)
         collab.plots(results, summ, a.out.parent / "img")
-        lines = collab.section(results, summ, a.collab_seconds, "img")
+        lines = collab.section(results, summ, a.collab_seconds, "img", latency)
         collab.write_section(a.out, lines)
         print("\n".join(lines))
     return 0

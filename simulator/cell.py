@@ -130,6 +130,7 @@ class CellRun:
     service_env: dict[str, str] = field(default_factory=dict)  # SPADER_* settings of `spader serve`
     operator_seconds: float = 20.0  # how much of a scenario's operator is written to the file [s]
     move_source: str = "http"  # who commands the task: the task runner over HTTP, or the PLC's job table ("plc")
+    production: Callable[[Task], Production] = Production  # how the task runner offers the task's goals
 
     @staticmethod
     def of(sc: Scenario, timeout: float | None = None) -> CellRun:
@@ -211,7 +212,7 @@ def run_task(client: httpx.Client, run: CellRun, t0: float, say: Callable[[str],
     end = None if run.duration is None else t0 + task.first_move_at + run.duration
     time.sleep(max(0.0, t0 + task.first_move_at - time.time()))
     records: list[MoveRecord] = []
-    production = Production(task)
+    production = run.production(task)
     k = 0
     while (offer := production.offer()) is not None and (end is None or time.time() < end):
         goals = [list(production.goal(i)) for i in offer]

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from bench.collab import STOPPED_BINS, _idle_replay, stopped_by_separation
+from bench.collab import STOPPED_BINS, stopped_by_separation
 
 
 def test_stopped_time_goes_to_the_bin_of_its_separation_and_running_scans_count_nowhere():
@@ -18,19 +18,6 @@ def test_stopped_time_goes_to_the_bin_of_its_separation_and_running_scans_count_
     assert secs == pytest.approx([0.5, 1.0, 0.25, 0.0, 0.25])
 
 
-def test_the_idle_replay_is_reported_only_for_runs_that_measured_it():
-    summ = {
-        "SPADER": {"plans_idle": {"p50": 3.0, "p90": 4.7, "p99": 11.3, "max": 12.5, "n": 128},
-                   "plans_cell_gap_s": 1.19},
-        "operator absent": {"plans_idle": None, "plans_cell_gap_s": None},  # a report written before the replay
-    }
-    (blank, line) = _idle_replay(summ)
-    assert blank == ""
-    assert "SPADER: p50 3.0 ms, p90 4.7 ms, p99 11.3 ms, max 12.5 ms (128 plans, 1.19 s apart in the cell)" in line
-    assert "operator absent" not in line
-    assert _idle_replay({"operator absent": summ["operator absent"]}) == []
-
-
 def test_the_scheduling_in_effect_is_said_once_per_kind_with_any_refusal():
     from bench.collab import _scheduling
 
@@ -41,19 +28,48 @@ def test_the_scheduling_in_effect_is_said_once_per_kind_with_any_refusal():
         "loop SCHED_FIFO 20, planner SCHED_FIFO 19 / loop SCHED_OTHER, planner SCHED_OTHER (SCHED_FIFO 20 refused (x))")
 
 
-def test_the_ablations_run_on_the_first_benches_and_are_compared_with_the_operator_absent_there():
-    from bench.collab import ABLATION_VARIANTS, ABSENT, POLICIES, STOP5, VARIANTS, policies_on, ratio_to_absent
+def test_ratios_are_to_the_operator_absent_at_the_same_order_on_the_same_benches():
+    from bench.collab import ABSENT, BY_KEY, POLICIES, ratio_to_absent
 
-    assert len(VARIANTS) > ABLATION_VARIANTS
-    everywhere = {p.name for p in policies_on(len(VARIANTS) - 1)}
-    assert {p.name for p in policies_on(0)} == {p.name for p in POLICIES}
-    assert STOP5 not in everywhere and {ABSENT, "SPADER", "SSM, direct path", "stop-only"} <= everywhere
+    assert {p.order for p in POLICIES} == {"fixed", "any"} and set(ABSENT.values()) <= set(BY_KEY)
+    assert all(not BY_KEY[k].operator for k in ABSENT.values())
 
     def run(mpm: float) -> dict:
         return {"moves_per_minute": mpm}
 
-    results = {"a": {ABSENT: run(20.0), "SPADER": run(10.0), STOP5: run(15.0)},
-               "b": {ABSENT: run(30.0), "SPADER": run(12.0)}}
-    assert ratio_to_absent(results, STOP5) == 15.0 / 20.0  # bench b has no run of it
-    assert ratio_to_absent(results, "SPADER") == 11.0 / 25.0
-    assert math.isnan(ratio_to_absent(results, "nobody"))
+    variants = {"a": {"absent-fixed": run(20.0), "absent-any": run(24.0), "spader-fixed": run(10.0),
+                      "spader-any": run(18.0)},
+                "b": {"absent-fixed": run(30.0), "absent-any": run(30.0), "spader-any": run(21.0)}}
+    assert ratio_to_absent(variants, "spader-any") == (18.0 + 21.0) / (24.0 + 30.0)
+    assert ratio_to_absent(variants, "spader-fixed") == 10.0 / 20.0  # bench b has no run of it
+    assert ratio_to_absent(variants, "absent-any") == 1.0
+    assert math.isnan(ratio_to_absent({"a": {"spader-any": run(3.0)}}, "spader-any"))
+
+
+def test_eight_alternatives_offers_every_goal_but_the_standing_one_every_move():
+    from bench.collab import eight_alternatives
+    from simulator.scenarios import production
+
+    task = production(1, "y+").task
+    prod = eight_alternatives(task)
+    assert prod.offer() == list(range(8))  # from the start, no goal stood at: the first eight
+    prod.ended(4, True)
+    assert prod.offer() == [0, 1, 2, 3, 5, 6, 7, 8]
+    for _ in range(30):
+        g = prod.offer()[-1]
+        prod.ended(g, True)
+        assert len(prod.offer()) == 8 and g not in prod.offer()
+
+
+def test_blocked_shares_count_the_time_the_envelope_is_within_s_p0_of_each_goal():
+    from bench.collab import blocked_shares
+    from simulator.scenarios import production
+
+    sc = production(1, "y+", 30.0)
+    goals = [g.at for g in sc.task.goals]
+    shares = blocked_shares(sc, goals, {"reaction_time_s": {"reaction_time": 0.04}, "task_seconds": 29.0})
+    assert len(shares) == 9 and all(0.0 <= v <= 1.0 for v in shares)
+    fixture = [1, 3, 5]  # the goals above the fixture's slots
+    assert min(shares[k] for k in fixture) > 0.0  # the hand comes there
+    assert max(shares[k] for k in range(9) if k not in fixture) < min(shares[k] for k in fixture)
+    assert max(shares[k] for k in (0, 2, 7)) == 0.0  # the feeders beside the robot's base never
