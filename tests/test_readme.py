@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from gateway.tags import SETPOINT_COUNT
+from gateway.tags import JOB_STATUS_COUNT, JOB_STATUS_HR, SETPOINT_COUNT, MoveSource
 
 pytestmark = pytest.mark.slow  # `make cell`: real processes on the documented ports
 
@@ -38,7 +38,7 @@ def _listening(port: int) -> bool:
 
 def test_the_readme_mbpoll_commands_answer_while_make_cell_runs(tmp_path) -> None:
     commands = _readme_commands()
-    assert len(commands) >= 2, "the README shows how to read the setpoint block and the tool"
+    assert len(commands) >= 3, "the README shows how to read the setpoint block, the tool and the job status"
     assert not _listening(5020) and not _listening(8000), "the documented ports are taken"
     cell = subprocess.Popen(["make", "cell", f"OUT={tmp_path}"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -69,6 +69,9 @@ def test_the_readme_mbpoll_commands_answer_while_make_cell_runs(tmp_path) -> Non
         if "-t 4 -r 0" in command:  # the setpoint block
             assert sorted(values) == list(range(SETPOINT_COUNT)), command
             assert values[2] in (0, 1, 2)  # command mode
+        elif f"-t 4 -r {JOB_STATUS_HR}" in command:  # the job-status block: `make cell` takes its moves over HTTP
+            assert sorted(values) == list(range(JOB_STATUS_HR, JOB_STATUS_HR + JOB_STATUS_COUNT)), command
+            assert values[JOB_STATUS_HR + 6] == MoveSource.HTTP
         elif "-t 3:float" in command:  # the tool position [mm], in the workspace box
             assert len(values) == 3, done.stdout
             assert all(40.0 <= v <= 560.0 for v in values.values()), values
