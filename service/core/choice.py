@@ -370,5 +370,17 @@ def _switch_reason(current: int, chosen: int, blocked: list[str | None], refusal
     elif current in refusals:
         why = f"goal {current} {refusals[current]}"
     else:
-        why = f"goal {current} predicted {predicted(current):.2f} s"
-    return f"{why}; goal {chosen} predicted {predicted(chosen):.2f} s"
+        why = f"goal {current} {_time_of(current, judgements, predicted)}"
+    return f"{why}; goal {chosen} {_time_of(chosen, judgements, predicted)}"
+
+
+def _time_of(i: int, judgements: dict[int, Judgement], predicted: Callable[[int], float]) -> str:
+    """Goal ``i``'s predicted time as a switch event says it: the monitor's time and the operator's wait apart."""
+    j = judgements.get(i)
+    if j is None or j.best is None:
+        return "has no plan"
+    t = j.best[0].predicted
+    if not math.isfinite(t):
+        return "predicted to be stopped by the monitor on its way (it gets farthest)"
+    wait = predicted(i) - t
+    return f"predicted {t:.2f} s" + (f" {wait:+.2f} s for the operator's reach" if abs(wait) >= 0.005 else "")
