@@ -8,6 +8,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from .core.envelope import build_envelope
+from .core.parts import Part, Payload
 from .core.pipeline import PlanProblem, PlanResult, PlanStatus, WaypointProposer, plan
 from .schema import PlanRequest, PlanResponse, Segment, describe_validation_error
 
@@ -24,6 +25,11 @@ def problem_from_request(req: PlanRequest) -> PlanProblem:
         clearance=req.clearance,
         max_speed=req.max_speed,
         max_acceleration=req.max_acceleration,
+        parts=tuple(Part(p.id, np.asarray(p.center, float), np.asarray(p.size, float), np.asarray(p.velocity, float),
+                         None if p.stops_at is None else np.asarray(p.stops_at, float)) for p in req.parts or ()),
+        part_clearance=req.part_clearance,
+        payload=None if req.payload is None else Payload(np.asarray(req.payload.size, float),
+                                                         np.asarray(req.payload.offset, float)),
     )
 
 
@@ -38,6 +44,7 @@ def response_from_result(result: PlanResult, sample_period: float) -> PlanRespon
     samples = np.column_stack([t, p, v, a])
     ver = result.verification
     min_clearance = None if ver is None or not np.isfinite(ver.min_clearance) else ver.min_clearance
+    min_part = None if ver is None or not np.isfinite(ver.part_bound) else ver.part_bound
     return PlanResponse(
         ok=True,
         status=status,
@@ -48,6 +55,7 @@ def response_from_result(result: PlanResult, sample_period: float) -> PlanRespon
         samples=samples.tolist(),
         segments=[Segment(**s) for s in traj.segments_table()],  # type: ignore[arg-type]
         min_clearance=min_clearance,
+        min_part_clearance=min_part,
         path_length=result.path_length,
         path_length_unoptimized=result.path_length_unoptimized,
         timings={k: round(v, 1) for k, v in result.timings_us.items()},

@@ -23,6 +23,7 @@ from .core.arm import reach_shortfall
 from .core.envelope import DEFAULT_CLEARANCE, KEYPOINTS
 from .core.fusion import ANCHORS
 from .core.grid import DEFAULT_GRID
+from .core.parts import DEFAULT_PART_CLEARANCE, ON_TRACK_TOLERANCE
 from .core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
 
 
@@ -67,6 +68,78 @@ class Human(BaseModel):
         return {k: v for k in KEYPOINTS if (v := getattr(self, k)) is not None}
 
 
+MAX_PARTS = 32  # parts one request may name [-]
+MAX_PART_SPEED = 2.0  # a part faster than this is not a part on a belt [m/s]
+MAX_PART_REACH = 10.0  # a part's coordinates [m]: one farther is not in this cell
+Size3 = Annotated[
+    list[float],
+    BeforeValidator(_three_coordinates),
+    Field(min_length=3, max_length=3, description="[sx, sy, sz], the box's edges along the cell's axes [m]"),
+]
+
+
+def _positive_size(v: list[float]) -> list[float]:
+    for axis, x in zip("xyz", v, strict=True):
+        if not 0.0 < x <= 1.0:
+            raise ValueError(f"s{axis} = {x} m: an edge must be in (0, 1] m")
+    return v
+
+
+class PartIn(BaseModel):
+    """A part as an axis-aligned box with known motion: at time t its centre is ``center + velocity * t``."""
+
+    model_config = _STRICT
+
+    id: int = Field(ge=0, le=65535)
+    center: Vec3
+    size: Annotated[Size3, AfterValidator(_positive_size)]
+    velocity: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0], description="[m/s]")
+    stops_at: Vec3 | None = Field(default=None, description="it stops here once reached, on its line of motion [m]")
+
+    @field_validator("center", "stops_at")
+    @classmethod
+    def _near_the_cell(cls, v: list[float] | None) -> list[float] | None:
+        for axis, x in zip("xyz", v or (), strict=False):
+            if abs(x) > MAX_PART_REACH:
+                raise ValueError(f"{axis} = {x} m is more than {MAX_PART_REACH} m from the cell's origin")
+        return v
+
+    @field_validator("velocity")
+    @classmethod
+    def _belt_speed(cls, v: list[float]) -> list[float]:
+        speed = float(np.linalg.norm(v))
+        if speed > MAX_PART_SPEED:
+            raise ValueError(f"speed {speed:.3f} m/s is over {MAX_PART_SPEED} m/s")
+        return v
+
+    @model_validator(mode="after")
+    def _on_its_track(self) -> PartIn:
+        if self.stops_at is None:
+            return self
+        c, v, s = (np.asarray(x, float) for x in (self.center, self.velocity, self.stops_at))
+        d = s - c
+        speed2 = float(v @ v)
+        if speed2 == 0.0:
+            off = float(np.linalg.norm(d))
+        else:
+            along = float(d @ v) / speed2
+            if along < -ON_TRACK_TOLERANCE / np.sqrt(speed2):
+                raise ValueError("stops_at: behind the part (against its velocity)")
+            off = float(np.linalg.norm(d - along * v))
+        if off > ON_TRACK_TOLERANCE:
+            raise ValueError(f"stops_at: {off:.4f} m off the part's line of motion (tolerance {ON_TRACK_TOLERANCE} m)")
+        return self
+
+
+class PayloadIn(BaseModel):
+    """A box the tool carries, its edges along the cell's axes, its centre at the tool point + ``offset``."""
+
+    model_config = _STRICT
+
+    size: Annotated[Size3, AfterValidator(_positive_size)]
+    offset: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0], description="from the tool point [m]")
+
+
 class PlanRequest(BaseModel):
     """One planning request: move the tool from ``start`` to ``goal`` around ``human``."""
 
@@ -80,6 +153,19 @@ class PlanRequest(BaseModel):
     clearance: float = Field(default=DEFAULT_CLEARANCE, ge=0.0, le=0.5, description="[m]")
     planner: Literal["auto", "direct", "search", "mlp"] = "auto"
     sample_period: float = Field(default=0.004, ge=0.0005, le=0.1, description="[s]")
+    parts: list[PartIn] | None = Field(default=None, max_length=MAX_PARTS,
+                                       description="boxes with known motion, kept part_clearance from at every time")
+    part_clearance: float = Field(default=DEFAULT_PART_CLEARANCE, ge=0.0, le=0.5,
+                                  description="the least distance from the tool (or payload) to a part's box [m]")
+    payload: PayloadIn | None = Field(default=None, description="a box the tool carries; absent: the tool point")
+
+    @field_validator("parts")
+    @classmethod
+    def _unique_ids(cls, v: list[PartIn] | None) -> list[PartIn] | None:
+        ids = [p.id for p in v or []]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"part ids must be unique, got {ids}")
+        return v
 
     @field_validator("start", "goal")
     @classmethod
@@ -105,7 +191,8 @@ class PlanResponse(BaseModel):
     """The answer to one request; ``error`` is set for invalid input, ``reason`` for any failure."""
 
     ok: bool
-    status: str = Field(description="ok, invalid_input, start_in_envelope, goal_in_envelope, no_safe_path...")
+    status: str = Field(description="ok, invalid_input, start_in_envelope, goal_in_envelope, no_safe_path, "
+                                    "model_unavailable, start_in_part, goal_in_part")
     reason: str | None = None
     error: str | None = None
     planner: Literal["direct", "search", "mlp", "none"] = "none"
@@ -115,6 +202,9 @@ class PlanResponse(BaseModel):
     samples: list[list[float]] = Field(default_factory=list, description="rows [t, x, y, z, vx, vy, vz, ax, ay, az]")
     segments: list[Segment] = Field(default_factory=list)
     min_clearance: float | None = Field(default=None, description="to the envelope surface [m]; null: nobody")
+    min_part_clearance: float | None = Field(default=None,
+                                             description="certified, to the nearest part's box over time [m]; null: "
+                                                         "no parts")
     path_length: float | None = Field(default=None, description="[m]")
     path_length_unoptimized: float | None = Field(default=None, description="before pruning and shortening [m]")
     timings: dict[str, float] = Field(default_factory=dict, description="microseconds per stage")

@@ -6,6 +6,11 @@ then mlp when a proposer is given, then search. Every candidate goes through the
 realisation: a quintic trajectory through its waypoints, pruning of waypoints that are
 not needed, least-squares shortening, and continuous verification. Only a verified
 trajectory is ever returned.
+
+Parts with known motion (``core.parts``) are verified in space and time: the trajectory keeps
+``part_clearance`` from each at every instant. The lattice search, which knows no time, keeps
+clear of each part's track over the move (a capsule around it), so what it finds verifies; a
+carried ``payload`` grows the clearance to the person by the sphere that holds it.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import numpy as np
 from .envelope import DEFAULT_CLEARANCE, Envelope
 from .geometry import FloatArray, vector_norm
 from .grid import DEFAULT_GRID, Grid
+from .parts import DEFAULT_PART_CLEARANCE, Part, Payload, swept_envelope
 from .search import search_path
 from .smoothing import SHORTENING_WEIGHTS, shorten
 from .trajectory import (
@@ -48,6 +54,8 @@ class PlanStatus(IntEnum):
     GOAL_IN_ENVELOPE = 3
     NO_SAFE_PATH = 4
     MODEL_UNAVAILABLE = 5
+    START_IN_PART = 6
+    GOAL_IN_PART = 7
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
@@ -63,6 +71,9 @@ class PlanProblem:
     grid: Grid = DEFAULT_GRID
     start_velocity: FloatArray = field(default_factory=lambda: np.zeros(3))  # replanning from motion [m/s]
     start_acceleration: FloatArray = field(default_factory=lambda: np.zeros(3))  # [m/s^2]
+    parts: tuple[Part, ...] = ()  # boxes with known motion, from the trajectory's t = 0
+    part_clearance: float = DEFAULT_PART_CLEARANCE  # the least distance from the tool (or payload) to a part [m]
+    payload: Payload | None = None  # a box the tool carries
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
@@ -133,11 +144,52 @@ def _check(problem: PlanProblem, waypoints: FloatArray, corner_speed: float) -> 
         pts, problem.max_speed, problem.max_acceleration, corner_speed, problem.start_velocity,
         problem.start_acceleration,
     )
-    ver = verify(
+    return traj, _verify(problem, traj)
+
+
+def _verify(problem: PlanProblem, traj: Trajectory) -> Verification:
+    """``verify`` with everything ``problem`` asks of a trajectory."""
+    return verify(
         traj, problem.envelope, problem.clearance, problem.grid.box_lo, problem.grid.box_hi,
         problem.max_speed, problem.max_acceleration, problem.start, problem.goal, problem.start_velocity,
+        problem.parts, problem.part_clearance, problem.payload,
     )
-    return traj, ver
+
+
+SWEEP_SLACK = 2.0  # the lattice search keeps clear of the parts' tracks over this many straight moves' time [-]
+SWEEP_EXTRA = 1.0  # and this much more [s]
+
+
+def _search_envelope(problem: PlanProblem) -> Envelope:
+    """The person's envelope and, for the lattice search, each part's track over the move grown to its clearance."""
+    if not problem.parts:
+        return problem.envelope
+    until = SWEEP_SLACK * vector_norm(problem.goal - problem.start) / problem.max_speed + SWEEP_EXTRA
+    grow = max(0.0, problem.part_clearance + (problem.payload.radius if problem.payload else 0.0) - problem.clearance)
+    swept = swept_envelope(problem.parts, until, grow)
+    env = problem.envelope
+    if env.is_empty:
+        return swept
+    return Envelope(np.concatenate([env.a, swept.a]), np.concatenate([env.b, swept.b]),
+                    np.concatenate([env.radius, swept.radius]), env.names + swept.names)
+
+
+def _part_at(problem: PlanProblem, point: FloatArray, t: float | None) -> tuple[float, int | None]:
+    """The least distance [m] from the tool (or payload) at ``point`` [m] to a part at time ``t`` [s] (None: at rest).
+
+    With ``t`` None only the parts that come to rest count, where they rest: the goal a part will stand on.
+    """
+    best: tuple[float, int | None] = (float("inf"), None)
+    pay = problem.payload
+    q = np.asarray(point, float)[None] + (0.0 if pay is None else pay.offset)
+    for part in problem.parts:
+        when = t if t is not None else part.stop_time
+        if not np.isfinite(when):
+            continue
+        d = float(part.distance(q, when, None if pay is None else pay.half)[0])
+        if d < best[0]:
+            best = (d, part.id)
+    return best
 
 
 class _Checks:
@@ -281,6 +333,8 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         return _failure(PlanStatus.INVALID_INPUT, f"max_speed: must be in (0, {MAX_SPEED_CAP}] m/s", timer, t_start)
     if not problem.max_acceleration > 0 or not problem.clearance >= 0:
         return _failure(PlanStatus.INVALID_INPUT, "max_acceleration and clearance must be positive", timer, t_start)
+    if problem.payload is not None:  # the person keeps his clearance from the carried box: from its sphere
+        problem = replace(problem, clearance=problem.clearance + problem.payload.radius)
     env = problem.envelope
     d_start = float(env.distance(problem.start))
     d_goal = float(env.distance(problem.goal))
@@ -297,6 +351,12 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
             f"goal is {d_goal:.3f} m from the human envelope, under the clearance {problem.clearance:.3f} m",
             timer, t_start,
         )
+    for name, status, when in (("start", PlanStatus.START_IN_PART, 0.0), ("goal", PlanStatus.GOAL_IN_PART, None)):
+        d_part, part_id = _part_at(problem, getattr(problem, name), when)
+        if d_part < problem.part_clearance:
+            at = "at the start" if when is not None else "where it comes to rest"
+            return _failure(status, f"{name} is {d_part:.3f} m from part {part_id} {at}, under the part clearance "
+                                    f"{problem.part_clearance:.3f} m", timer, t_start)
     if strategy == "mlp" and proposer is None:
         return _failure(PlanStatus.MODEL_UNAVAILABLE, "planner mlp: no waypoint model is loaded", timer, t_start)
 
@@ -328,7 +388,7 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         t = timer.add("mlp", t)
         if strategy == "mlp":
             return _failure(PlanStatus.NO_SAFE_PATH, "no waypoint proposal of the model verified", timer, t_start)
-    found = search_path(problem.start, problem.goal, env, problem.clearance, problem.grid)
+    found = search_path(problem.start, problem.goal, _search_envelope(problem), problem.clearance, problem.grid)
     t = timer.add("search", t)
     r = realise(problem, found.waypoints, checks) if found.waypoints is not None else None
     t = timer.add("realise", t)
@@ -371,15 +431,15 @@ def _after_braking(problem: PlanProblem, strategy: str, proposer: WaypointPropos
         t_brake *= 1.25
     if brake is None or not problem.grid.contains(p_stop):
         return None
-    rest = replace(problem, start=p_stop, start_velocity=zero, start_acceleration=zero)
+    # from where it stops, the parts as they are then (``plan`` grows the clearance by the payload again: as posed)
+    posed = problem.clearance - (problem.payload.radius if problem.payload is not None else 0.0)
+    rest = replace(problem, start=p_stop, start_velocity=zero, start_acceleration=zero, clearance=posed,
+                   parts=tuple(p.after(t_brake) for p in problem.parts))
     inner = plan(rest, strategy, proposer)
     if not inner.ok or inner.trajectory is None:
         return None
     whole = brake.then(inner.trajectory)
-    ver = verify(
-        whole, problem.envelope, problem.clearance, problem.grid.box_lo, problem.grid.box_hi, problem.max_speed,
-        problem.max_acceleration, problem.start, problem.goal, problem.start_velocity,
-    )
+    ver = _verify(problem, whole)
     if not ver.ok:
         return None
     return replace(inner, trajectory=whole, verification=ver, reason="ok (braked to rest first)",

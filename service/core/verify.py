@@ -16,11 +16,15 @@ bound is not yet decisive (``bernstein``). So:
   refuses fail so; the screen only ever refuses, it never lets a trajectory through;
 * the peak speed and acceleration are upper bounds, refined only until they decide the
   limit: a figure under the limit is a bound, not the peak itself (``Trajectory.peaks``
-  measures that).
+  measures that);
+* with ``parts`` (boxes with known motion, ``core.parts``), the tool, or the box it carries,
+  keeps ``part_clearance`` from each at every time of the trajectory: a space-time bound, the
+  same hull property on the tool's motion relative to the part's.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +32,7 @@ import numpy as np
 from . import bernstein
 from .envelope import Envelope
 from .geometry import FloatArray, vector_norm
+from .parts import DEFAULT_PART_CLEARANCE, Part, Payload, parts_clearance, screen_parts
 from .trajectory import PEAK_RTOL, Trajectory
 
 LIMIT_TOLERANCE = 1e-3  # relative slack on the speed and acceleration limits [-]
@@ -47,6 +52,7 @@ class Verification:
     clearance_bound: float  # guaranteed distance to the envelope surface over the whole trajectory [m]
     peak_speed: float  # upper bound, refined until it decides the limit [m/s]
     peak_acceleration: float  # upper bound, refined until it decides the limit [m/s^2]
+    part_bound: float = float("inf")  # guaranteed distance to the nearest part over the trajectory [m] (inf: none)
 
 
 def verify(
@@ -60,6 +66,9 @@ def verify(
     start: FloatArray | None = None,
     goal: FloatArray | None = None,
     start_velocity: FloatArray | None = None,
+    parts: Sequence[Part] = (),
+    part_clearance: float = DEFAULT_PART_CLEARANCE,
+    payload: Payload | None = None,
 ) -> Verification:
     """Check ``traj`` over its whole duration; see the module docstring for the bounds used."""
     nan = float("nan")
@@ -70,6 +79,12 @@ def verify(
         if screened < clearance:
             return Verification(False, f"clearance {screened:.4f} m under {clearance:.4f} m (reached)", screened, nan,
                                 nan, nan)
+    if parts:
+        times = (traj.t0[:, None] + traj.T[:, None] * SCREEN_SHARES[None, :]).reshape(-1)
+        near, part = screen_parts(traj, parts, times, payload)
+        if near < part_clearance:
+            return Verification(False, f"part {part}: clearance {near:.4f} m under {part_clearance:.4f} m (reached)",
+                                nan, nan, nan, nan, near)
     pos, vel, acc = traj.control_points()
     p0, p1, v0, v1 = pos[0, 0], pos[-1, -1], vel[0, 0], vel[-1, -1]
     ends: list[tuple[bool, str]] = [
@@ -95,7 +110,11 @@ def verify(
     bound, reached = bernstein.clearance(pos, envelope, clearance, CLEARANCE_REPORT_TOLERANCE)
     if bound < clearance:
         return Verification(False, f"clearance {bound:.4f} m under {clearance:.4f} m", reached, bound, vpk, apk)
-    return Verification(True, "ok", reached, bound, vpk, apk)
+    to_parts = parts_clearance(traj, parts, part_clearance, payload) if parts else None
+    if to_parts is not None and to_parts.bound < part_clearance:
+        return Verification(False, f"part {to_parts.part}: clearance {to_parts.bound:.4f} m under "
+                                   f"{part_clearance:.4f} m", reached, bound, vpk, apk, to_parts.bound)
+    return Verification(True, "ok", reached, bound, vpk, apk, float("inf") if to_parts is None else to_parts.bound)
 
 
 def screen(traj: Trajectory, envelope: Envelope) -> float:
