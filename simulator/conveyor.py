@@ -1,0 +1,158 @@
+"""The FMS's conveyor: an accumulating belt that brings parts to a pick station, driven by the PLC.
+
+The belt runs along a straight line from ``entry`` to the pick station ``pick``. A new part comes on
+at the entry every ``period`` while there is room, up to ``capacity`` parts on the belt. Each part
+rides at the belt's ``speed`` until it reaches its stop: the pick station for the first, a
+``spacing`` behind the part ahead for the others (an accumulating belt: the queued parts stand on
+the running belt, held by the stop gate and by each other). The belt brings parts faster than an
+arm takes them, so a queue forms at the pick station and the arm, not the belt, sets the rate.
+
+An interlock, as a real cell has one: ``step`` with ``running`` False (a protective stop, a watchdog
+trip, an operator stop) stops the belt; nothing moves and nothing comes on until it runs again.
+
+What the PLC publishes of each part (``Conveyor.parts``) is what the service plans against: its
+centre now, its velocity and where it will stop (``stops_at``), in the planning contract's terms
+(``service.core.parts.Part``). Pure, SI units, time on the PLC's clock [s].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from service.core.geometry import FloatArray
+from service.core.parts import Part
+
+Vec3 = tuple[float, float, float]
+MAX_PARTS_ON_BELT = 8  # what the parts block holds [-]
+
+
+class PartState(IntEnum):
+    """Where a part is (the ``part_state`` tags)."""
+
+    NONE = 0  # no part in this slot
+    ON_BELT = 1  # riding to its stop
+    AT_PICK = 2  # standing at the pick station, ready to be picked
+    QUEUED = 3  # standing behind the part ahead
+    CARRIED = 4  # in the gripper
+    PLACED = 5  # put down in the fixture or a slot
+
+
+class BeltState(IntEnum):
+    """The belt (the ``belt_state`` tag)."""
+
+    STOPPED = 0  # not started
+    RUNNING = 1
+    INTERLOCKED = 2  # stopped by the interlock: a protective stop, a watchdog trip, an operator stop
+
+
+class BeltLayout(BaseModel):
+    """The belt's line, speed and indexing, and the parts it brings; SI units."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    entry: Vec3  # where parts come on [m]
+    pick: Vec3  # the pick station: where the first part stops [m]
+    speed: float = Field(default=0.1, gt=0.0, le=0.5)  # [m/s]
+    period: float = Field(default=3.0, gt=0.0, le=600.0)  # a new part every [s] (the indexing cycle)
+    spacing: float = Field(default=0.07, gt=0.0, le=1.0)  # centre to centre of queued parts [m]
+    part_size: Vec3 = (0.04, 0.04, 0.04)  # each part's box [m]
+    capacity: int = Field(default=4, ge=1, le=MAX_PARTS_ON_BELT)  # parts on the belt at most [-]
+
+    @model_validator(mode="after")
+    def _shape(self) -> BeltLayout:
+        length = float(np.linalg.norm(np.subtract(self.pick, self.entry)))
+        if length < 1e-3:
+            raise ValueError("pick: must be away from entry")
+        if min(self.part_size) <= 0.0 or max(self.part_size) > 0.5:
+            raise ValueError("part_size: each edge must be in (0, 0.5] m")
+        if self.spacing < self._extent():
+            raise ValueError(f"spacing: {self.spacing} m is under the parts' length along the belt "
+                             f"{self._extent():.3f} m (queued parts would overlap)")
+        return self
+
+    @property
+    def length(self) -> float:
+        """From the entry to the pick station [m]."""
+        return float(np.linalg.norm(np.subtract(self.pick, self.entry)))
+
+    @property
+    def direction(self) -> FloatArray:
+        """The belt's unit direction of travel."""
+        return np.subtract(self.pick, self.entry) / self.length
+
+    def _extent(self) -> float:
+        """A part's length along the belt [m]."""
+        d = np.subtract(self.pick, self.entry)
+        return float(np.abs(d / np.linalg.norm(d)) @ np.array(self.part_size))
+
+
+@dataclass
+class _Riding:
+    id: int
+    s: float  # along the belt from the entry [m]
+    state: PartState = PartState.ON_BELT
+
+
+@dataclass
+class Conveyor:
+    """The belt and its parts; ``step`` advances it, ``parts`` says what is on it."""
+
+    layout: BeltLayout
+    state: BeltState = BeltState.STOPPED
+    position: float = 0.0  # the belt's travel since it started [m]
+    riding: list[_Riding] = field(default_factory=list)  # front (nearest the pick station) first
+    next_id: int = 1
+    since_part: float = math.inf  # since the last part came on [s] (inf: one comes on at the start)
+
+    def step(self, dt: float, running: bool) -> None:
+        """Advance ``dt`` [s]; ``running`` False is the interlock: the belt stops, nothing comes on."""
+        if not running:
+            self.state = BeltState.INTERLOCKED if self.state is not BeltState.STOPPED else BeltState.STOPPED
+            return
+        self.state = BeltState.RUNNING
+        travel = self.layout.speed * dt
+        self.position += travel
+        for k, part in enumerate(self.riding):
+            stop = self._stop(k)
+            part.s = min(part.s + travel, stop) if part.s < stop else stop
+            part.state = PartState.ON_BELT if part.s < stop - 1e-9 else (PartState.AT_PICK if k == 0
+                                                                          else PartState.QUEUED)
+        self.since_part += dt
+        room = not self.riding or self.riding[-1].s >= self.layout.spacing - 1e-9
+        if self.since_part >= self.layout.period and room and len(self.riding) < self.layout.capacity:
+            self.riding.append(_Riding(self.next_id, 0.0))
+            self.next_id = self.next_id % 65535 + 1
+            self.since_part = 0.0
+
+    def _stop(self, k: int) -> float:
+        """Where the ``k``-th part from the front stops [m along the belt]."""
+        return max(0.0, self.layout.length - k * self.layout.spacing)
+
+    def take(self, part_id: int) -> bool:
+        """The part ``part_id`` leaves the belt (picked): True when it stood at the pick station."""
+        if not self.riding or self.riding[0].id != part_id or self.riding[0].state is not PartState.AT_PICK:
+            return False
+        self.riding.pop(0)
+        return True
+
+    def center(self, s: float) -> FloatArray:
+        """The point ``s`` [m] along the belt, at the parts' centre height."""
+        return np.asarray(self.layout.entry, float) + self.layout.direction * s
+
+    def parts(self) -> list[tuple[Part, PartState]]:
+        """Each part on the belt as the planner knows it (centre, velocity, where it stops) and its state."""
+        size = np.asarray(self.layout.part_size, float)
+        out = []
+        moving = self.state is BeltState.RUNNING
+        for k, part in enumerate(self.riding):
+            stop = self._stop(k)
+            rides = moving and part.s < stop - 1e-9
+            v = self.layout.direction * self.layout.speed if rides else np.zeros(3)
+            out.append((Part(part.id, self.center(part.s), size, v, self.center(stop) if rides else None),
+                        part.state))
+        return out
