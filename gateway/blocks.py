@@ -3,8 +3,9 @@
 ``SetpointBlock`` is what the service writes (holding registers 0..), ``Feedback`` what the
 PLC emulator writes and every client reads (input registers 0..); ``JobRequest`` is what the
 PLC's production writes to the job table (holding registers 200..), ``JobStatus`` the service's
-answer (300..). SI units; the tag map and the codec (``gateway.tags``, ``gateway.codec``) fix the
-registers and the wire units.
+answer (300..), ``PartsBlock`` the conveyor and its parts as the PLC publishes them (400..). SI
+units; the tag map and the codec (``gateway.tags``, ``gateway.codec``) fix the registers and the
+wire units.
 """
 
 from __future__ import annotations
@@ -20,11 +21,15 @@ from .tags import (
     JOB_STATUS_TAGS,
     JOB_TAGS,
     MAX_JOB_GOALS,
+    MAX_PARTS,
+    PARTS_TAGS,
+    BeltState,
     CommandMode,
     JobCommand,
     JobReason,
     JobState,
     MoveSource,
+    PartState,
     Status,
 )
 
@@ -189,3 +194,69 @@ class JobStatus:
                    JobReason(reason) if reason in JobReason._value2member_map_ else JobReason.OTHER,
                    int(v["job_chosen"]), int(v["job_switches"]), int(v["job_move_id"]),
                    MoveSource(source) if source in MoveSource._value2member_map_ else MoveSource.UNKNOWN)
+
+
+@dataclass(frozen=True, eq=False)
+class PartRecord:
+    """One part as the parts block carries it: id, state, and its box's centre, size, velocity and stop (SI)."""
+
+    id: int
+    state: PartState
+    center: Vec
+    size: Vec
+    velocity: Vec = field(default_factory=lambda: _ZERO.copy())
+    stop: Vec | None = None  # where its centre stops [m] (None: where it is)
+
+
+@dataclass(frozen=True, eq=False)
+class PartsBlock:
+    """The PLC's conveyor and parts: a sequence, the belt's state, travel [m] and speed [m/s], and the parts.
+
+    ``whole`` is False for a read torn by a write (``parts_seq_end`` differs from ``parts_seq``).
+    """
+
+    seq: int
+    belt_state: BeltState = BeltState.STOPPED
+    belt_position: float = 0.0
+    belt_speed: float = 0.0
+    parts: tuple[PartRecord, ...] = ()
+    whole: bool = True
+
+    def registers(self) -> list[int]:
+        """The parts block's registers (empty slots written as 0); ``parts_seq_end`` equal to ``parts_seq``."""
+        if len(self.parts) > MAX_PARTS:
+            raise ValueError(f"parts: {len(self.parts)} parts, the block holds {MAX_PARTS}")
+        v = {"parts_seq": float(self.seq & 0xFFFF), "parts_seq_end": float(self.seq & 0xFFFF),
+             "belt_state": float(int(self.belt_state)), "belt_position": self.belt_position,
+             "belt_speed": self.belt_speed, "parts_count": float(len(self.parts))}
+        for k in range(1, MAX_PARTS + 1):
+            p = self.parts[k - 1] if k <= len(self.parts) else None
+            v[f"part{k}_id"] = float(p.id) if p is not None else 0.0
+            v[f"part{k}_state"] = float(int(p.state)) if p is not None else 0.0
+            fields = {"center": p.center if p is not None else _ZERO, "size": p.size if p is not None else _ZERO,
+                      "velocity": p.velocity if p is not None else _ZERO,
+                      "stop": (p.center if p.stop is None else p.stop) if p is not None else _ZERO}
+            for name, vec in fields.items():
+                v.update({f"part{k}_{name}_{a}": float(_vec(vec)[i]) for i, a in enumerate("xyz")})
+        return codec.encode_block(PARTS_TAGS, v)
+
+    @classmethod
+    def from_registers(cls, regs: list[int]) -> PartsBlock:
+        """Parse the parts block; a slot with an unknown state reads as NONE and is left out."""
+        v = codec.decode_block(PARTS_TAGS, regs)
+        n = min(int(v["parts_count"]), MAX_PARTS)
+        parts = []
+        for k in range(1, n + 1):
+            state = int(v[f"part{k}_state"])
+            if state not in PartState._value2member_map_ or state == PartState.NONE:
+                continue
+
+            def xyz(name: str, k: int = k) -> Vec:
+                return np.array([v[f"part{k}_{name}_{a}"] for a in "xyz"])
+
+            parts.append(PartRecord(int(v[f"part{k}_id"]), PartState(state), xyz("center"), xyz("size"),
+                                    xyz("velocity"), xyz("stop")))
+        belt = int(v["belt_state"])
+        return cls(int(v["parts_seq"]), BeltState(belt) if belt in BeltState._value2member_map_ else
+                   BeltState.INTERLOCKED, v["belt_position"], v["belt_speed"], tuple(parts),
+                   int(v["parts_seq"]) == int(v["parts_seq_end"]))

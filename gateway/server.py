@@ -2,7 +2,7 @@
 
 Memory comes from the tag map (``gateway.tags``) as a pymodbus 3.16 ``SimDevice``.
 Writes are allowed per block by peer address: the setpoint and job-status blocks only from
-the service's addresses, the feedback and job blocks only from the PLC's; any other write
+the service's addresses, the feedback, job and parts blocks only from the PLC's; any other write
 (or one that spans two blocks) gets exception 2 (illegal data address) and changes nothing.
 Reads are open. The
 feedback the PLC writes to holding registers 100.. is mirrored into input registers 0..,
@@ -99,7 +99,8 @@ class TagMemory:
         for base, size, peers in ((tags.SETPOINT_HR, tags.SETPOINT_COUNT, self.service_peers),
                                   (tags.FEEDBACK_HR, tags.FEEDBACK_COUNT, self.plc_peers),
                                   (tags.JOB_HR, tags.JOB_COUNT, self.plc_peers),
-                                  (tags.JOB_STATUS_HR, tags.JOB_STATUS_COUNT, self.service_peers)):
+                                  (tags.JOB_STATUS_HR, tags.JOB_STATUS_COUNT, self.service_peers),
+                                  (tags.PARTS_HR, tags.PARTS_COUNT, self.plc_peers)):
             if address >= base and end <= base + size:
                 return peers
         return None
@@ -126,7 +127,7 @@ class TagMemory:
 
 
 def build_device(memory: TagMemory) -> SimDevice:
-    """The controller as a pymodbus SimDevice: the four holding blocks of the tag map, the mirrored input block."""
+    """The controller as a pymodbus SimDevice: the five holding blocks of the tag map, the mirrored input block."""
     reg = DataType.REGISTERS
     return SimDevice(
         id=tags.DEVICE_ID,
@@ -136,7 +137,8 @@ def build_device(memory: TagMemory) -> SimDevice:
             [SimData(tags.SETPOINT_HR, count=tags.SETPOINT_COUNT, values=0, datatype=reg),
              SimData(tags.FEEDBACK_HR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg),
              SimData(tags.JOB_HR, count=tags.JOB_COUNT, values=0, datatype=reg),
-             SimData(tags.JOB_STATUS_HR, count=tags.JOB_STATUS_COUNT, values=0, datatype=reg)],
+             SimData(tags.JOB_STATUS_HR, count=tags.JOB_STATUS_COUNT, values=0, datatype=reg),
+             SimData(tags.PARTS_HR, count=tags.PARTS_COUNT, values=0, datatype=reg)],
             [SimData(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT, values=0, datatype=reg, readonly=True)],
         ),
         identity=identity(),

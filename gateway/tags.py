@@ -14,7 +14,11 @@ Blocks:
 * ``job`` holding registers 200..250, written by the PLC only: the production's request to the
   service (a sequence, a command, a count and up to ``MAX_JOB_GOALS`` candidate goals);
 * ``job_status`` holding registers 300..306, written by the service only: its answer (the
-  sequence it took, the chosen candidate, the move's state and a reason code, ``JobReason``).
+  sequence it took, the chosen candidate, the move's state and a reason code, ``JobReason``);
+* ``parts`` holding registers 400..615, written by the PLC only: the conveyor (its state, travel
+  and speed) and up to ``MAX_PARTS`` parts (id, state, centre, size, velocity, where it stops),
+  between a sequence and its copy (``parts_seq`` and ``parts_seq_end``): it takes two requests to
+  read, and a read whose two differ was torn by a write and is discarded.
 
 A tag's ``address`` is its offset in its block; ``BLOCK_BASE`` gives each block's first register.
 """
@@ -35,7 +39,7 @@ class Tag:
     """One tag: where it lives, how it is encoded, who writes it, and its wire unit."""
 
     name: str
-    block: Literal["setpoint", "feedback", "job", "job_status"]
+    block: Literal["setpoint", "feedback", "job", "job_status", "parts"]
     address: int  # 0-based offset in its block (``BLOCK_BASE`` gives the block's first register)
     dtype: Literal["uint16", "float32"]
     unit: str  # unit on the wire
@@ -123,6 +127,25 @@ class JobReason(IntEnum):
     OTHER = 99  # any other reason (the HTTP API's move reason names it)
 
 
+class BeltState(IntEnum):
+    """Values of the ``belt_state`` tag: the conveyor."""
+
+    STOPPED = 0  # not started
+    RUNNING = 1
+    INTERLOCKED = 2  # stopped by the interlock: a protective stop, a watchdog trip, an operator stop
+
+
+class PartState(IntEnum):
+    """Values of the ``part{k}_state`` tags: where a part is."""
+
+    NONE = 0  # no part in this slot
+    ON_BELT = 1  # riding to where it stops
+    AT_PICK = 2  # standing at the pick station, ready to be picked
+    QUEUED = 3  # standing behind the part ahead
+    CARRIED = 4  # in the gripper
+    PLACED = 5  # put down in the fixture or a slot
+
+
 class MoveSource(IntEnum):
     """Values of the ``move_source`` tag: where the cell takes its moves from (0: the service has not written yet)."""
 
@@ -132,7 +155,8 @@ class MoveSource(IntEnum):
 
 
 def _xyz(
-    block: Literal["setpoint", "feedback", "job", "job_status"], name: str, address: int, unit: str, scale: float,
+    block: Literal["setpoint", "feedback", "job", "job_status", "parts"], name: str, address: int, unit: str,
+    scale: float,
     what: str,
 ) -> list[Tag]:
     return [Tag(f"{name}_{axis}", block, address + 2 * k, "float32", unit, scale, f"{what} {axis}")
@@ -194,21 +218,57 @@ JOB_STATUS_TAGS: tuple[Tag, ...] = (
         "PLC's job table (0: the service has not written yet)"),
 )
 
-TAGS: tuple[Tag, ...] = SETPOINT_TAGS + FEEDBACK_TAGS + JOB_TAGS + JOB_STATUS_TAGS
+MAX_PARTS = 8  # parts the parts block holds [-]
+PART_WIDTH = 26  # registers per part [-]
+PARTS_HEADER = 7  # registers before the first part [-]
+
+
+def _part_tags(k: int) -> list[Tag]:
+    base = PARTS_HEADER + PART_WIDTH * (k - 1)
+    return [
+        Tag(f"part{k}_id", "parts", base, "uint16", "count", 1.0, f"part {k}: its id (0: no part in slot {k})"),
+        Tag(f"part{k}_state", "parts", base + 1, "uint16", "enum", 1.0, f"part {k}: 0 none, 1 on the belt, 2 at the "
+            "pick station, 3 queued, 4 carried, 5 placed"),
+        *_xyz("parts", f"part{k}_center", base + 2, "mm", MM, f"part {k}: its box's centre now,"),
+        *_xyz("parts", f"part{k}_size", base + 8, "mm", MM, f"part {k}: its box's edge along"),
+        *_xyz("parts", f"part{k}_velocity", base + 14, "mm/s", MM, f"part {k}: its velocity now,"),
+        *_xyz("parts", f"part{k}_stop", base + 20, "mm", MM, f"part {k}: where its centre stops (its centre now "
+              "when it stands),"),
+    ]
+
+
+PARTS_TAGS: tuple[Tag, ...] = (
+    Tag("parts_seq", "parts", 0, "uint16", "count", 1.0, "+1 per publication; the block is whole when "
+        "parts_seq_end equals it"),
+    Tag("belt_state", "parts", 1, "uint16", "enum", 1.0, "the conveyor: 0 stopped, 1 running, 2 interlocked"),
+    Tag("belt_position", "parts", 2, "float32", "mm", MM, "the belt's travel since the PLC started"),
+    Tag("belt_speed", "parts", 4, "float32", "mm/s", MM, "the belt's speed while it runs"),
+    Tag("parts_count", "parts", 6, "uint16", "count", 1.0, f"parts in the block, 0..{MAX_PARTS}"),
+    *[tag for k in range(1, MAX_PARTS + 1) for tag in _part_tags(k)],
+    Tag("parts_seq_end", "parts", PARTS_HEADER + PART_WIDTH * MAX_PARTS, "uint16", "count", 1.0,
+        "parts_seq again, written last"),
+)
+
+TAGS: tuple[Tag, ...] = SETPOINT_TAGS + FEEDBACK_TAGS + JOB_TAGS + JOB_STATUS_TAGS + PARTS_TAGS
 BY_NAME: dict[str, Tag] = {t.name: t for t in TAGS}
 
 SETPOINT_COUNT = sum(t.width for t in SETPOINT_TAGS)  # registers of the setpoint block
 FEEDBACK_COUNT = sum(t.width for t in FEEDBACK_TAGS)  # registers of the feedback block
 JOB_COUNT = sum(t.width for t in JOB_TAGS)  # registers of the job block
 JOB_STATUS_COUNT = sum(t.width for t in JOB_STATUS_TAGS)  # registers of the job-status block
+PARTS_COUNT = sum(t.width for t in PARTS_TAGS)  # registers of the parts block
 SETPOINT_HR = 0  # first holding register of the setpoint block
 FEEDBACK_HR = 100  # first holding register the PLC writes its feedback to
 FEEDBACK_IR = 0  # first input register the feedback is mirrored to
 JOB_HR = 200  # first holding register of the job block
 JOB_STATUS_HR = 300  # first holding register of the job-status block
+PARTS_HR = 400  # first holding register of the parts block
+MAX_REGISTERS_PER_READ = 125  # Modbus: holding registers one FC 3 reads at most
+MAX_REGISTERS_PER_WRITE = 123  # Modbus: registers one FC 16 writes at most
 DEVICE_ID = 1  # Modbus device (unit) id of the controller
 #: Each block's first holding register (the feedback's mirror is in the input registers from ``FEEDBACK_IR``).
-BLOCK_BASE = {"setpoint": SETPOINT_HR, "feedback": FEEDBACK_HR, "job": JOB_HR, "job_status": JOB_STATUS_HR}
+BLOCK_BASE = {"setpoint": SETPOINT_HR, "feedback": FEEDBACK_HR, "job": JOB_HR, "job_status": JOB_STATUS_HR,
+              "parts": PARTS_HR}
 
 
 def render_markdown() -> str:
@@ -225,6 +285,8 @@ def render_markdown() -> str:
         f"{FEEDBACK_IR}..{FEEDBACK_IR + FEEDBACK_COUNT - 1}. Job block: holding registers "
         f"{JOB_HR}..{JOB_HR + JOB_COUNT - 1}, written only by the PLC's address. Job-status block: holding registers "
         f"{JOB_STATUS_HR}..{JOB_STATUS_HR + JOB_STATUS_COUNT - 1}, written only by the service's address. "
+        f"Parts block: holding registers {PARTS_HR}..{PARTS_HR + PARTS_COUNT - 1}, written only by the PLC's "
+        "address. "
         "Everything is readable by anyone; a write from another address gets exception 2 (illegal data address) and "
         "changes nothing.",
         "",
@@ -261,5 +323,24 @@ def render_markdown() -> str:
         "| `job_reason` | name |",
         "|---:|---|",
         *[f"| {c.value} | {c.name.lower()} |" for c in JobReason],
+        "",
+        "## The parts block",
+        "",
+        "The PLC publishes the conveyor and the parts on it, or carried and placed, every scan it changes them: "
+        f"`parts_seq` +1, the block in {math.ceil(PARTS_COUNT / MAX_REGISTERS_PER_WRITE)} requests (FC 16, at most "
+        f"{MAX_REGISTERS_PER_WRITE} registers each), `parts_seq_end` = `parts_seq` written last. A reader needs "
+        f"{math.ceil(PARTS_COUNT / MAX_REGISTERS_PER_READ)} requests (at most {MAX_REGISTERS_PER_READ} registers "
+        "each) and keeps a read only when `parts_seq_end` equals `parts_seq`: any other was torn by a write. "
+        "At time t from now a part's centre is `center + velocity * t` until it reaches `stop`, where it stays "
+        "(the planning contract's `parts`); a standing part has a zero velocity and its centre as `stop`. "
+        "Positions are the cell frame's, in mm.",
+        "",
+        "| `belt_state` | meaning |",
+        "|---:|---|",
+        *[f"| {c.value} | {c.name.lower()} |" for c in BeltState],
+        "",
+        "| `part{k}_state` | meaning |",
+        "|---:|---|",
+        *[f"| {c.value} | {c.name.lower()} |" for c in PartState],
     ]
     return "\n".join(lines) + "\n"

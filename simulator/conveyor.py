@@ -19,35 +19,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from gateway.tags import MAX_PARTS, BeltState, PartState
 from service.core.geometry import FloatArray
 from service.core.parts import Part
 
 Vec3 = tuple[float, float, float]
-MAX_PARTS_ON_BELT = 8  # what the parts block holds [-]
-
-
-class PartState(IntEnum):
-    """Where a part is (the ``part_state`` tags)."""
-
-    NONE = 0  # no part in this slot
-    ON_BELT = 1  # riding to its stop
-    AT_PICK = 2  # standing at the pick station, ready to be picked
-    QUEUED = 3  # standing behind the part ahead
-    CARRIED = 4  # in the gripper
-    PLACED = 5  # put down in the fixture or a slot
-
-
-class BeltState(IntEnum):
-    """The belt (the ``belt_state`` tag)."""
-
-    STOPPED = 0  # not started
-    RUNNING = 1
-    INTERLOCKED = 2  # stopped by the interlock: a protective stop, a watchdog trip, an operator stop
 
 
 class BeltLayout(BaseModel):
@@ -61,7 +41,7 @@ class BeltLayout(BaseModel):
     period: float = Field(default=3.0, gt=0.0, le=600.0)  # a new part every [s] (the indexing cycle)
     spacing: float = Field(default=0.07, gt=0.0, le=1.0)  # centre to centre of queued parts [m]
     part_size: Vec3 = (0.04, 0.04, 0.04)  # each part's box [m]
-    capacity: int = Field(default=4, ge=1, le=MAX_PARTS_ON_BELT)  # parts on the belt at most [-]
+    capacity: int = Field(default=4, ge=1, le=MAX_PARTS)  # parts on the belt at most [-]
 
     @model_validator(mode="after")
     def _shape(self) -> BeltLayout:

@@ -10,8 +10,8 @@ import pytest
 from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
-from gateway.blocks import JobRequest, JobStatus
-from gateway.tags import JobCommand, JobReason, JobState, MoveSource
+from gateway.blocks import JobRequest, JobStatus, PartRecord, PartsBlock
+from gateway.tags import BeltState, JobCommand, JobReason, JobState, MoveSource, PartState
 
 from ..helpers import free_port, output_of, spader_process
 
@@ -118,3 +118,57 @@ def test_third_party_master_mbpoll_reads_the_running_cell():
             output_of(gateway)[-2000:]
         refused = _mbpoll(gw, "-t", "4", "-r", "104", write=[7])  # feedback block: the PLC's only
         assert refused.returncode != 0 and "Illegal data address" in refused.stdout + refused.stderr
+
+
+def _parts_block(seq: int) -> PartsBlock:
+    return PartsBlock(seq, BeltState.RUNNING, 1.234, 0.1, (
+        PartRecord(11, PartState.AT_PICK, np.array([0.45, 0.1, 0.1]), np.full(3, 0.04)),
+        PartRecord(12, PartState.ON_BELT, np.array([0.3, 0.1, 0.1]), np.full(3, 0.04), np.array([0.1, 0.0, 0.0]),
+                   np.array([0.38, 0.1, 0.1]))))
+
+
+async def _write_parts(plc, block: PartsBlock, halves: tuple[bool, bool] = (True, True)) -> None:
+    """The parts block as the PLC writes it: in requests of at most 123 registers, the sequence's copy last."""
+    regs = block.registers()
+    cut = tags.MAX_REGISTERS_PER_WRITE
+    for first, (lo, hi) in zip(halves, ((0, cut), (cut, len(regs))), strict=True):
+        if first:
+            r = await plc.write_registers(tags.PARTS_HR + lo, regs[lo:hi], device_id=1)
+            assert not r.isError(), r
+
+
+async def _read_parts(client) -> PartsBlock:
+    regs: list[int] = []
+    while len(regs) < tags.PARTS_COUNT:
+        n = min(tags.MAX_REGISTERS_PER_READ, tags.PARTS_COUNT - len(regs))
+        r = await client.read_holding_registers(tags.PARTS_HR + len(regs), count=n, device_id=1)
+        regs += r.registers
+    return PartsBlock.from_registers(regs)
+
+
+def test_the_parts_block_is_the_plcs_and_a_torn_read_shows():
+    port = free_port()
+    with spader_process("gateway", "--port", str(port), port=port):
+        async def scenario():
+            svc, plc, other = await _clients(port)
+            try:
+                for client in (svc, other):  # only the PLC writes the parts block
+                    r = await client.write_registers(tags.PARTS_HR, [1, 1], device_id=1)
+                    assert r.isError() and r.exception_code == 2
+                await _write_parts(plc, _parts_block(5))
+                back = await _read_parts(other)
+                assert back.whole and back.seq == 5 and back.belt_state is BeltState.RUNNING
+                assert abs(back.belt_position - 1.234) < 1e-6 and abs(back.belt_speed - 0.1) < 1e-7
+                assert [(p.id, p.state) for p in back.parts] == [(11, PartState.AT_PICK), (12, PartState.ON_BELT)]
+                np.testing.assert_allclose(back.parts[1].velocity, [0.1, 0.0, 0.0], atol=1e-7)
+                np.testing.assert_allclose(back.parts[1].stop, [0.38, 0.1, 0.1], atol=1e-7)
+                np.testing.assert_allclose(back.parts[0].stop, back.parts[0].center, atol=1e-7)  # it stands
+                await _write_parts(plc, _parts_block(6), halves=(True, False))  # a publication half written
+                assert not (await _read_parts(other)).whole
+                await _write_parts(plc, _parts_block(6))
+                assert (await _read_parts(other)).whole
+            finally:
+                for c in (svc, plc, other):
+                    c.close()
+
+        asyncio.run(scenario())

@@ -23,11 +23,16 @@ def test_the_minimum_map_of_the_issue_never_moves():
 
 
 def test_blocks_are_contiguous_without_overlap():
-    for block in (tags.SETPOINT_TAGS, tags.FEEDBACK_TAGS):
+    spans = []
+    for block in (tags.SETPOINT_TAGS, tags.FEEDBACK_TAGS, tags.JOB_TAGS, tags.JOB_STATUS_TAGS, tags.PARTS_TAGS):
         addr = 0
         for t in block:
-            assert t.address == addr
+            assert t.address == addr, t.name
             addr += t.width
+        base = tags.BLOCK_BASE[block[0].block]
+        spans.append((base, base + addr))
+    spans.sort()
+    assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:], strict=False)), spans  # the holding blocks apart
 
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
