@@ -17,11 +17,13 @@ centre now, its velocity and where it will stop (``stops_at``), in the planning 
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from gateway.tags import MAX_PARTS, BeltState, PartState
 from service.core.geometry import FloatArray
@@ -136,3 +138,26 @@ class Conveyor:
             out.append((Part(part.id, self.center(part.s), size, v, self.center(stop) if rides else None),
                         part.state))
         return out
+
+
+class BeltFileError(ValueError):
+    """A belt layout file that cannot be used: the message names the file and the field."""
+
+
+def load(path: Path) -> BeltLayout:
+    """The belt layout of a JSON file (``BeltLayout``'s fields)."""
+    try:
+        return BeltLayout.model_validate(json.loads(Path(path).read_text()))
+    except OSError as exc:
+        raise BeltFileError(f"{path}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise BeltFileError(f"{path}: line {exc.lineno}: {exc.msg}") from exc
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(x) for x in first["loc"]) or "layout"
+        raise BeltFileError(f"{path}: {where}: {first['msg']}") from exc
+
+
+def dump(layout: BeltLayout, path: Path) -> None:
+    """Write ``layout`` as a belt layout file."""
+    Path(path).write_text(layout.model_dump_json(indent=2) + "\n")

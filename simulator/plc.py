@@ -15,6 +15,9 @@ controller's own rules, drives the arm and writes the feedback block in one requ
 With ``--scenario`` the operator's ground truth is in the same world as capsules and each
 scan records the true minimum distance between every arm link and the human. With ``--task``
 the PLC also runs a production: the task's moves through the job table (``simulator.plc_program``).
+With ``--belt`` it drives a conveyor (``simulator.conveyor``): the parts ride it as boxes in the
+world, the belt stops while the arm is in a protective stop or the watchdog has tripped (the
+interlock), and every scan the PLC publishes the belt and its parts in the parts block.
 """
 
 from __future__ import annotations
@@ -36,12 +39,13 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from pymodbus.exceptions import ModbusException
 
 from gateway import tags
-from gateway.blocks import Feedback, SetpointBlock
+from gateway.blocks import Feedback, PartRecord, PartsBlock, SetpointBlock
 from gateway.client import EventLoop, Port, loop_factory, tag_client
 from gateway.tags import CommandMode, Fault, Status
 from service.core import ik
 from service.core.arm import MAX_POSTURE_RATE
 
+from . import conveyor as conveyor_file
 from . import operator as operator_file
 from . import start as start_file
 from . import task as task_file
@@ -97,6 +101,7 @@ class PlcSettings(BaseSettings):
     record: Path | None = None  # JSON Lines, one row per scan
     task: Path | None = None  # a task file the PLC's production program runs through the job table
     jobs_log: Path | None = None  # ... the log of its jobs (JSON Lines)
+    belt: Path | None = None  # a conveyor's layout (JSON, ``simulator.conveyor.BeltLayout``) the PLC drives
     gui: bool = False
     event_loop: EventLoop = "uvloop"
 
@@ -126,13 +131,30 @@ class Plc:
     stop: asyncio.Event = field(default_factory=asyncio.Event)  # set by SIGTERM: finish the scan, then end
     # the measured tool at the start of each recent scan, on the physics clock: (sim_time [s], tool [m])
     tool_history: deque[tuple[float, np.ndarray]] = field(default_factory=deque)
+    conveyor: conveyor_file.Conveyor | None = None
+    parts_seq: int = 0
+
+
+def interlocked(plc: Plc) -> bool:
+    """True when the belt must stand: the arm in a protective stop, the watchdog tripped (or never cleared), a fault."""
+    return bool(plc.tripped or plc.status & (Status.PROTECTIVE_STOP | Status.WATCHDOG_TRIPPED) or plc.fault)
+
+
+def parts_block(plc: Plc) -> PartsBlock:
+    """The parts block of this scan: the belt and each part on it, as the planner will predict them."""
+    conv = plc.conveyor
+    assert conv is not None
+    plc.parts_seq = (plc.parts_seq + 1) & 0xFFFF
+    parts = tuple(PartRecord(p.id, state, p.center, p.size, p.velocity, p.stops_at) for p, state in conv.parts())
+    return PartsBlock(plc.parts_seq, conv.state, conv.position, conv.layout.speed, parts)
 
 
 def build_plc(settings: PlcSettings) -> Plc:
     """The arm placed at the start position, tripped until the service speaks."""
     world = CellWorld.create(settings.scan_period, settings.gui)
     world.reset_tool(np.array(settings.start))
-    return Plc(settings, world, q_hold=world.joints())
+    belt = conveyor_file.Conveyor(conveyor_file.load(settings.belt)) if settings.belt is not None else None
+    return Plc(settings, world, q_hold=world.joints(), conveyor=belt)
 
 
 def check_setpoint(sp: SetpointBlock, settings: PlcSettings) -> Fault:
@@ -299,6 +321,11 @@ async def run_plc(plc: Plc) -> None:
                 plc.world.set_human(true_body(scenario.human_at(0.0 if t0 is None else time.time() - t0)))
             plc.world.drive(q, steps)
             plc.sim_time += plc.elapsed
+            part_distance = None
+            if plc.conveyor is not None:
+                plc.conveyor.step(plc.elapsed, not interlocked(plc))
+                plc.world.set_parts([(p.id, p.center, p.size) for p, _ in plc.conveyor.parts()])
+                part_distance = plc.world.parts_distance()
             if scenario is not None:
                 distance = plc.world.human_distance(near=None if last_distance is None else
                                                     last_distance + DISTANCE_SLACK)
@@ -308,6 +335,10 @@ async def run_plc(plc: Plc) -> None:
             if client.connected:
                 with contextlib.suppress(ModbusException, OSError):
                     await client.write_registers(tags.FEEDBACK_HR, fb.registers(), device_id=tags.DEVICE_ID)
+                    if plc.conveyor is not None:  # in two requests, parts_seq_end (the block's last) written last
+                        regs, cut = parts_block(plc).registers(), tags.MAX_REGISTERS_PER_WRITE
+                        await client.write_registers(tags.PARTS_HR, regs[:cut], device_id=tags.DEVICE_ID)
+                        await client.write_registers(tags.PARTS_HR + cut, regs[cut:], device_id=tags.DEVICE_ID)
             if record is not None:
                 record.write(json.dumps({"t": time.time(), "sim_t": plc.sim_time, "scan": plc.scan,
                                     "status": plc.status, "fault": int(plc.fault),
@@ -319,6 +350,10 @@ async def run_plc(plc: Plc) -> None:
                                     "separation": sp.min_separation, "s_p": sp.protective_separation,
                                     "override": sp.speed_override, "mode": int(sp.mode),
                                     "human_distance": distance, "lateness": max(now - next_t, 0.0),
+                                    **({"part_distance": part_distance, "belt": int(plc.conveyor.state),
+                                        "parts": [[p.id, int(s), *np.round(p.center, 5).tolist()]
+                                                  for p, s in plc.conveyor.parts()]}
+                                       if plc.conveyor is not None else {}),
                                     "busy": time.monotonic() - now}) + "\n")
                 if now - flushed >= RECORD_FLUSH:  # a crash loses at most this much of the record
                     record.flush()
@@ -366,10 +401,11 @@ def main(argv: list[str] | None = None) -> int:
                    "and flushed every second (schema: docs/record.md)")
     p.add_argument("--task", type=Path, help="run this task file's production through the job table (no HTTP)")
     p.add_argument("--jobs-log", type=Path, help="with --task: the log of its jobs, one JSON line per job")
+    p.add_argument("--belt", type=Path, help="drive the conveyor of this layout file (JSON) and publish its parts")
     p.add_argument("--gui", action="store_true")
     a = p.parse_args(argv)
     over: dict = {}
-    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record", "task", "jobs_log"):
+    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record", "task", "jobs_log", "belt"):
         if getattr(a, key) is not None:
             over[key] = getattr(a, key)
     if a.start:
@@ -381,7 +417,9 @@ def main(argv: list[str] | None = None) -> int:
     settings = PlcSettings(**over)
     try:
         production = task_file.load(settings.task) if settings.task is not None else None
-    except task_file.TaskFileError as exc:
+        if settings.belt is not None:
+            conveyor_file.load(settings.belt)
+    except (task_file.TaskFileError, conveyor_file.BeltFileError) as exc:
         p.error(str(exc))
     plc = build_plc(settings)
     loop = loop_factory(plc.settings.event_loop)()

@@ -43,6 +43,14 @@ class RecordRow(BaseModel):
     human_distance: float | None = Field(
         description="the true least distance between the arm's links and the operator's body with hands "
                     "(pybullet; 2.0 when the operator is out of the cell, null when the world has no operator) [m]")
+    part_distance: float | None = Field(
+        default=None, description="the true least distance between the arm's links and any part's box (pybullet; 1.0 "
+                                  "when none is nearer; absent or null when the PLC drives no conveyor) [m]")
+    belt: int | None = Field(default=None, description="the conveyor's state (docs/tags.md, `belt_state`); absent "
+                                                       "or null without a conveyor [-]")
+    parts: list[tuple[int, int, float, float, float]] | None = Field(
+        default=None, description="each part after the scan: id, state (docs/tags.md, `part{k}_state`), centre x, "
+                                  "y, z [m]; absent or null without a conveyor")
     lateness: float = Field(description="how late the scan started [s]")
     busy: float = Field(description="how long the scan took [s]")
 
@@ -51,6 +59,8 @@ def _json_type(schema: dict) -> str:
     if "anyOf" in schema:
         return " or ".join(_json_type(s) for s in schema["anyOf"])
     if schema.get("type") == "array":
+        if "items" in schema:  # a list of rows
+            return f"array of ({_json_type(schema['items'])})"
         return f"array of {len(schema.get('prefixItems', []))} numbers"
     return str(schema.get("type"))
 

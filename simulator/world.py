@@ -1,4 +1,4 @@
-"""The pybullet world of the cell: a KUKA iiwa driven by joint motors, and the operator as capsules.
+"""The pybullet world of the cell: a KUKA iiwa driven by joint motors, the operator as capsules, the parts as boxes.
 
 One physics client (DIRECT unless ``gui``), its id passed to every call; an explicit fixed
 time step. The cell frame is the world frame (SI units, z up); the arm stands outside the
@@ -46,6 +46,7 @@ class CellWorld:
     human_bodies: list[int]
     pool: dict[tuple[int, int], list[int]] = field(default_factory=dict)  # capsule size -> its bodies
     driven: np.ndarray | None = None  # the joint target the motors were last given [rad]
+    part_bodies: dict[int, int] = field(default_factory=dict)  # part id -> its box body (kept while it is shown)
 
     @staticmethod
     def create(scan_period: float = 0.01, gui: bool = False) -> CellWorld:
@@ -142,6 +143,36 @@ class CellWorld:
             pb.resetBasePositionAndOrientation(body, _parking(body), (0.0, 0.0, 0.0, 1.0),
                                               physicsClientId=self.client)
         self.human_bodies = active
+
+    def set_parts(self, parts: list[tuple[int, np.ndarray, np.ndarray]]) -> None:
+        """Place a box body on each of ``parts`` (id, centre [m], size [m]); the bodies of parts gone are removed.
+
+        A part keeps its body while it is shown (a box's size is its own), so bodies are created
+        only as parts come on the belt: a few a minute. Like the human, parts are measured, not felt.
+        """
+        shown = set()
+        for pid, centre, size in parts:
+            body = self.part_bodies.get(pid)
+            if body is None:
+                shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[float(v) / 2 for v in size],
+                                                physicsClientId=self.client)
+                body = pb.createMultiBody(0, shape, -1, [float(v) for v in centre], physicsClientId=self.client)
+                for j in range(-1, self.n_joints):
+                    pb.setCollisionFilterPair(self.arm, body, j, -1, 0, physicsClientId=self.client)
+                self.part_bodies[pid] = body
+            pb.resetBasePositionAndOrientation(body, [float(v) for v in centre], (0.0, 0.0, 0.0, 1.0),
+                                              physicsClientId=self.client)
+            shown.add(pid)
+        for pid in set(self.part_bodies) - shown:
+            pb.removeBody(self.part_bodies.pop(pid), physicsClientId=self.client)
+
+    def parts_distance(self, max_distance: float = 1.0) -> float:
+        """True least distance [m] of any arm link to any part's box (getClosestPoints), up to ``max_distance``."""
+        best = max_distance
+        for body in self.part_bodies.values():
+            for pt in pb.getClosestPoints(self.arm, body, best, physicsClientId=self.client):
+                best = min(best, float(pt[8]))
+        return best
 
     def _new_body(self, key: tuple[int, int]) -> int:
         """A static body for a capsule of ``key`` = (radius [0.1 mm], length [µm]) (a sphere for length 0)."""
