@@ -7,12 +7,16 @@ monitoring's rules are unchanged by them.
 
 ``parts_clearance`` bounds the distance from the tool point, or from a box the tool carries
 (``Payload``: Minkowski, the part's box grown by the payload's), to each part over the whole of
-a trajectory, in space *and* time. Relative to the part, the tool's path is again polynomial on
-each piece (a quintic less a line), once the pieces are cut where the part stops; its Bernstein
-control points hold it (the hull property, as in ``bernstein``), so the distance of their
-bounding box to the part's box is a lower bound over the piece. Pieces are halved only where
-that bound is undecided, and a curve point under the clearance refuses at once. So a trajectory
-the bound admits keeps the clearance at every instant, not only at samples.
+a trajectory, in space *and* time; with a ``stretch`` and a ``lag``, for every timing that
+reaches the trajectory's time tau between tau and stretch tau + lag (a monitor that slows the
+arm makes it late against a moving part: the part is then anywhere on its track over that window).
+Relative to the part (or to the box that holds its track over the window), the tool's path is
+again polynomial on each piece, once the pieces are cut where the part stops: a quintic less a
+line, beside the box's half edges, linear. Its Bernstein control points hold it (the hull property,
+as in ``bernstein``), so the distance of their bounding box to the box at its largest is a lower
+bound over the piece. Pieces are halved only where that bound is undecided, and a curve point under
+the clearance refuses at once. So a trajectory the bound admits keeps the clearance at every
+instant, not only at samples.
 
 Pure numpy, SI units.
 """
@@ -129,9 +133,14 @@ def box_distance(rel: FloatArray, half: FloatArray) -> FloatArray:
     return np.asarray(np.sqrt(np.sum(gap * gap, axis=-1)))
 
 
-def _hull_box_distance(ctrl: FloatArray, half: FloatArray) -> FloatArray:
-    """A lower bound [m] of each piece's (m, n+1, 3) distance to the box: its control points' bounding box's."""
-    lo, hi = ctrl.min(axis=1), ctrl.max(axis=1)
+def _hull_box_distance(ctrl: FloatArray) -> FloatArray:
+    """A lower bound [m] of each piece's distance to its box, from control points (m, n+1, 6).
+
+    The first three coordinates are the tool relative to the box's centre, the last three the box's
+    half edges: the bounding box of the first against the largest of the second.
+    """
+    lo, hi = ctrl[:, :, :3].min(axis=1), ctrl[:, :, :3].max(axis=1)
+    half = ctrl[:, :, 3:].max(axis=1)
     gap = np.maximum(np.maximum(lo - half, -half - hi), 0.0)
     return np.asarray(np.sqrt(np.sum(gap * gap, axis=-1)))
 
@@ -146,49 +155,83 @@ def _taylor_shift(coeffs: FloatArray, s: float) -> FloatArray:
     return c
 
 
-def _relative_pieces(traj: Trajectory, part: Part, offset: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The tool (+ ``offset``) relative to ``part``'s centre, as power coefficients (m, n+1, 3) and durations (m,).
+def _cut(coeffs: FloatArray, t0: FloatArray, T: FloatArray, at: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The pieces (power coefficients, starts, durations [s]) with the one holding time ``at`` [s] cut in two there."""
+    inside = np.flatnonzero((t0 < at - 1e-12) & (t0 + T > at + 1e-12))
+    if not len(inside):
+        return coeffs, t0, T
+    i = int(inside[0])
+    s = at - t0[i]
+    second = _taylor_shift(coeffs[i], s)
+    return (np.concatenate([coeffs[: i + 1], second[None], coeffs[i + 1:]]),
+            np.concatenate([t0[: i + 1], [at], t0[i + 1:]]), np.concatenate([T[:i], [s, T[i] - s], T[i + 1:]]))
 
-    The trajectory's pieces, cut where the part stops: on each, the part moves along a line or stands.
+
+def _relative_pieces(traj: Trajectory, part: Part, offset: FloatArray, half: FloatArray, stretch: float,
+                     lag: float) -> tuple[FloatArray, FloatArray]:
+    """The tool (+ ``offset``) relative to where ``part`` may be, and that region's half edges: (m, n+1, 6), (m,).
+
+    At the trajectory's time tau the tool may be there at any time from tau to ``stretch`` tau + ``lag``
+    [s] (the monitor slows it at most that much), so the part may be anywhere it is over that window:
+    in the box around both ends of its track then (the part's own box grown by the track's extent),
+    whose centre and half edges are linear in tau on every piece once the pieces are cut where
+    either end of the window reaches the part's stop. The first three coordinates are the tool less
+    that box's centre, the last three its half edges (``half``: the part's, grown by a payload's).
     """
     coeffs, t0, T = np.asarray(traj.coeffs, float), np.asarray(traj.t0, float), np.asarray(traj.T, float)
     ts = part.stop_time
-    inside = np.flatnonzero((t0 < ts - 1e-12) & (t0 + T > ts + 1e-12))
-    if len(inside):
-        i = int(inside[0])
-        s = ts - t0[i]
-        second = _taylor_shift(coeffs[i], s)
-        coeffs = np.concatenate([coeffs[: i + 1], second[None], coeffs[i + 1:]])
-        t0 = np.concatenate([t0[: i + 1], [ts], t0[i + 1:]])
-        T = np.concatenate([T[:i], [s, T[i] - s], T[i + 1:]])
-    rel = coeffs.copy()
-    rel[:, 0] -= part.center_at(t0) - np.asarray(offset, float)
-    moving = (t0 + 0.5 * T) < ts
-    rel[:, 1] -= np.where(moving[:, None], np.asarray(part.velocity, float)[None], 0.0)
-    return rel, T
+    if np.isfinite(ts):
+        for at in sorted({ts, (ts - lag) / stretch}):
+            coeffs, t0, T = _cut(coeffs, t0, T, at)
+    m, n1 = coeffs.shape[0], coeffs.shape[1]
+    v = np.asarray(part.velocity, float)
+    c0 = np.asarray(part.center, float)
+    rest = part.center_at(ts) if np.isfinite(ts) else c0
+    mid = t0 + 0.5 * T
+    a_moves, b_moves = mid < ts, stretch * mid + lag < ts
+    a0 = np.where(a_moves[:, None], c0 + np.outer(t0, v), rest)  # the window's start: the part at tau
+    a1 = np.where(a_moves[:, None], v, 0.0)
+    b0 = np.where(b_moves[:, None], c0 + np.outer(stretch * t0 + lag, v), rest)  # its end: at stretch tau + lag
+    b1 = np.where(b_moves[:, None], stretch * v, 0.0)
+    e0, e1 = b0 - a0, b1 - a1
+    sign = np.sign(e0 + e1 * (0.5 * T)[:, None])  # the track's extent keeps its sign on a piece
+    out = np.zeros((m, n1, 6))
+    out[:, :, :3] = coeffs
+    out[:, 0, :3] -= 0.5 * (a0 + b0) - np.asarray(offset, float)
+    out[:, 1, :3] -= 0.5 * (a1 + b1)
+    out[:, 0, 3:] = half + 0.5 * sign * e0
+    out[:, 1, 3:] = 0.5 * sign * e1
+    return out, T
 
 
 def part_clearance(traj: Trajectory, part: Part, threshold: float, payload: Payload | None = None,
-                   atol: float = 1e-3) -> tuple[float, float]:
+                   atol: float = 1e-3, stretch: float = 1.0, lag: float = 0.0) -> tuple[float, float]:
     """``(lower, reached)`` to one part [m]: a bound over the whole trajectory, and a distance the tool reaches.
 
-    Halving goes on until the bound decides ``distance >= threshold`` [m] either way and, while it
-    holds, until ``lower`` is within ``atol`` [m] of ``reached`` (as ``bernstein.clearance``).
+    With ``stretch`` >= 1 and ``lag`` >= 0 [s], the bound holds for every timing that reaches the
+    trajectory's point of time tau no sooner than tau and no later than ``stretch`` tau + ``lag``
+    (``_relative_pieces``); ``reached`` is then the distance to the box that holds the part's track
+    over that window. Halving goes on until the bound decides ``distance >= threshold`` [m] either way
+    and, while it holds, until ``lower`` is within ``atol`` [m] of ``reached`` (as ``bernstein.clearance``).
     """
     offset = np.zeros(3) if payload is None else np.asarray(payload.offset, float)
     half = part.half if payload is None else part.half + payload.half
-    rel, T = _relative_pieces(traj, part, offset)
+    rel, T = _relative_pieces(traj, part, offset, half, max(stretch, 1.0), max(lag, 0.0))
     ctrl = bernstein.presplit(bernstein.control_points(rel, T))
     if not np.all(np.isfinite(ctrl)):
         return -float("inf"), -float("inf")  # nothing is certified of a motion that is not finite: refused
-    reached = float(box_distance(np.concatenate([ctrl[:1, 0], ctrl[:, -1]]), half).min())
+
+    def at_ends(points: FloatArray) -> float:
+        return float(box_distance(points[:, :3], points[:, 3:]).min())
+
+    reached = at_ends(np.concatenate([ctrl[:1, 0], ctrl[:, -1]]))
     settled = float("inf")
     lower = np.zeros(0)
     open_ = np.zeros(0, bool)
     for depth in range(bernstein.MAX_DEPTH + 1):
-        lower = _hull_box_distance(ctrl, half)
+        lower = _hull_box_distance(ctrl)
         if depth:
-            reached = min(reached, float(box_distance(ctrl[: len(ctrl) // 2, -1], half).min()))  # the new midpoints
+            reached = min(reached, at_ends(ctrl[: len(ctrl) // 2, -1]))  # the new midpoints
         if reached < threshold:  # decided: the curve itself comes too close
             return min(settled, float(lower.min())), reached
         open_ = (lower < threshold) | (lower < reached - atol)
@@ -201,15 +244,16 @@ def part_clearance(traj: Trajectory, part: Part, threshold: float, payload: Payl
     return min(settled, float(lower[open_].min())), reached
 
 
-def parts_clearance(traj: Trajectory, parts: Sequence[Part], threshold: float,
-                    payload: Payload | None = None) -> PartsClearance:
+def parts_clearance(traj: Trajectory, parts: Sequence[Part], threshold: float, payload: Payload | None = None,
+                    stretch: float = 1.0, lag: float = 0.0) -> PartsClearance:
     """The least certified distance [m] from the tool (or ``payload``) to any of ``parts`` over ``traj``.
 
-    Stops at the first part whose bound falls under ``threshold`` [m] (the trajectory is refused then).
+    ``stretch`` and ``lag``: for every timing the monitor may impose (``part_clearance``). Stops at the
+    first part whose bound falls under ``threshold`` [m] (the trajectory is refused then).
     """
     best = PartsClearance(float("inf"), float("inf"), None)
     for part in parts:
-        lower, reached = part_clearance(traj, part, threshold, payload)
+        lower, reached = part_clearance(traj, part, threshold, payload, stretch=stretch, lag=lag)
         if lower < best.bound:
             best = PartsClearance(lower, min(reached, best.reached), part.id)
         else:

@@ -74,6 +74,9 @@ class PlanProblem:
     parts: tuple[Part, ...] = ()  # boxes with known motion, from the trajectory's t = 0
     part_clearance: float = DEFAULT_PART_CLEARANCE  # the least distance from the tool (or payload) to a part [m]
     payload: Payload | None = None  # a box the tool carries
+    # every timing that reaches the trajectory's time tau by part_stretch tau + part_lag is clear of the parts too
+    part_stretch: float = 1.0  # [-]
+    part_lag: float = 0.0  # [s]
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
@@ -152,7 +155,7 @@ def _verify(problem: PlanProblem, traj: Trajectory) -> Verification:
     return verify(
         traj, problem.envelope, problem.clearance, problem.grid.box_lo, problem.grid.box_hi,
         problem.max_speed, problem.max_acceleration, problem.start, problem.goal, problem.start_velocity,
-        problem.parts, problem.part_clearance, problem.payload,
+        problem.parts, problem.part_clearance, problem.payload, problem.part_stretch, problem.part_lag,
     )
 
 

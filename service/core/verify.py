@@ -69,6 +69,8 @@ def verify(
     parts: Sequence[Part] = (),
     part_clearance: float = DEFAULT_PART_CLEARANCE,
     payload: Payload | None = None,
+    part_stretch: float = 1.0,
+    part_lag: float = 0.0,
 ) -> Verification:
     """Check ``traj`` over its whole duration; see the module docstring for the bounds used."""
     nan = float("nan")
@@ -110,7 +112,7 @@ def verify(
     bound, reached = bernstein.clearance(pos, envelope, clearance, CLEARANCE_REPORT_TOLERANCE)
     if bound < clearance:
         return Verification(False, f"clearance {bound:.4f} m under {clearance:.4f} m", reached, bound, vpk, apk)
-    to_parts = parts_clearance(traj, parts, part_clearance, payload) if parts else None
+    to_parts = parts_clearance(traj, parts, part_clearance, payload, part_stretch, part_lag) if parts else None
     if to_parts is not None and to_parts.bound < part_clearance:
         return Verification(False, f"part {to_parts.part}: clearance {to_parts.bound:.4f} m under "
                                    f"{part_clearance:.4f} m", reached, bound, vpk, apk, to_parts.bound)

@@ -58,6 +58,7 @@ def test_a_part_moves_then_stops_where_it_is_told():
     assert part.after(2.0).stop_time == 0.0
 
 
+@pytest.mark.slow  # 10,000 cases: half a minute
 def test_the_bound_never_admits_what_dense_sampling_finds_too_close_and_admits_the_clear():
     """10,000 random belts and trajectories: never unsafe; at least 90 % of those clear by twice the clearance pass."""
     rng = np.random.default_rng(20261224)
@@ -112,3 +113,42 @@ def _nobody():
     from service.core.envelope import Envelope
 
     return Envelope.empty()
+
+
+def _window_min(traj, part: Part, stretch: float, lag: float) -> float:
+    """The least distance [m] of the tool at each 1 ms sample tau to the part at any time of [tau, stretch tau + lag].
+
+    The distance of a point to a box moving along a line is convex in time: 17 samples of the window
+    and its ends, and the part's stop, come within the sampling of its least.
+    """
+    taus = np.append(np.arange(0.0, traj.duration, DENSE), traj.duration)
+    p = traj.at_time(taus)[0]
+    share = np.linspace(0.0, 1.0, 17)
+    times = taus[:, None] + share[None, :] * ((stretch - 1.0) * taus + lag)[:, None]
+    if np.isfinite(part.stop_time):
+        inside = (times[:, :1] <= part.stop_time) & (part.stop_time <= times[:, -1:])
+        times = np.concatenate([times, np.where(inside, part.stop_time, times[:, :1])], axis=1)
+    centres = part.center_at(times.reshape(-1)).reshape(*times.shape, 3)
+    return float(box_distance(p[:, None, :] - centres, part.half).min())
+
+
+@pytest.mark.slow  # 2,000 cases, each window sampled
+def test_the_bound_holds_for_every_timing_the_monitor_may_stretch_the_move_to():
+    """2,000 random belts, trajectories and windows: a slowed arm, late against the part, still keeps clear."""
+    rng = np.random.default_rng(1225)
+    admitted, along_axis, along_axis_clear, along_axis_admitted = 0, 0, 0, 0
+    for _ in range(2000):
+        traj, part = _case(rng)
+        stretch, lag = float(rng.uniform(1.0, 3.0)), float(rng.uniform(0.0, 0.3))
+        lower, _ = part_clearance(traj, part, CLEARANCE, stretch=stretch, lag=lag)
+        assert lower <= _dense_min(traj, part) + 1e-9  # the window holds the trajectory's own timing
+        window = _window_min(traj, part, stretch, lag)
+        assert lower <= window + 1e-9
+        admitted += lower >= CLEARANCE
+        if np.count_nonzero(part.velocity) <= 1:  # a belt along an axis: the track's box is the track itself
+            along_axis += 1
+            if window >= 2 * CLEARANCE:
+                along_axis_clear += 1
+                along_axis_admitted += lower >= CLEARANCE
+    assert admitted > 300 and along_axis_clear > 300, (admitted, along_axis_clear)
+    assert along_axis_admitted >= 0.9 * along_axis_clear, (along_axis_admitted, along_axis_clear)
