@@ -124,6 +124,9 @@ class JobReason(IntEnum):
     WRONG_SOURCE = 14  # the cell takes its moves from HTTP (SPADER_MOVE_SOURCE=http): the request was refused
     INVALID_REQUEST = 15  # job_count not 1..8, a goal not finite, outside the box or out of reach, an unknown command
     NOT_ACKNOWLEDGED = 16  # a MOVE after a failed job, before its ACKNOWLEDGE: refused
+    NO_PARTS_DATA = 17  # a cell with a conveyor: the PLC's parts block has not been read yet
+    PARTS_DATA_STALE = 18  # ... it has stopped changing
+    LATE_AGAINST_PARTS = 19  # the monitor slowed the arm past the timing its trajectory was verified for against parts
     OTHER = 99  # any other reason (the HTTP API's move reason names it)
 
 

@@ -58,6 +58,15 @@ class Settings(BaseSettings):
     # stay within his reach at a goal it goes to, the task's dwell and its getting away again, in that expectation
     # (measured in the production cell: the dwell 0.5 s, out of the hand's way about 2 s later) [s].
     reach_model: bool = True
+    # A cell with a conveyor (issue 35): the service reads the PLC's parts block every tick and plans and verifies
+    # against its parts in space and time, for every timing up to part_stretch tau + part_lag (the monitor may slow
+    # the arm that much before the controller stops it: ``control.parts.LatenessGuard``); until the block is read,
+    # and when it is older than parts_max_age, no move starts and a moving arm stops.
+    parts: bool = False
+    part_clearance: float = Field(default=0.02, ge=0.0, le=0.5)  # the tool's least distance to a part's box [m]
+    part_stretch: float = Field(default=2.0, ge=1.0, le=10.0)  # [-]
+    part_lag: float = Field(default=0.3, ge=0.0, le=5.0)  # [s]
+    parts_max_age: float = Field(default=0.1, gt=0.0, le=5.0)  # [s]
     choice_stay: float = Field(default=2.5, ge=0.0, le=60.0)
     ssm_human_speed_near: float = Field(default=2.0, gt=0.0, le=5.0)  # approach speed while S_p is within 0.5 m [m/s]
     ssm_stop_deceleration: float = Field(default=2.0, gt=0.0, le=20.0)  # monitored stop deceleration [m/s^2]

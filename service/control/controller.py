@@ -21,7 +21,7 @@ from enum import Enum
 
 import numpy as np
 
-from gateway.blocks import Feedback, SetpointBlock
+from gateway.blocks import Feedback, PartsBlock, SetpointBlock
 from gateway.tags import CommandMode, Status
 
 from ..core.arm_plan import ArmProblem
@@ -38,6 +38,7 @@ from .human import HumanEstimate, HumanSample, HumanTracker, Presence, RejectedS
 from .latency import LatencyBudget
 from .monitor import MoveOffRule, SsmMonitor, SsmVerdict, measured_speed
 from .moves import Move, MoveRegistry, MoveState, Source
+from .parts import LatenessGuard, PartsTracker
 from .plan_times import PlanTimes
 from .policy import Action, ReplanPolicy
 from .replanner import PlanContext, PlanJob, PlanOutcome
@@ -76,6 +77,7 @@ class TickInputs:
     plans: tuple[PlanOutcome, ...] = ()  # plans finished since the last tick
     lateness: float | None = None  # how late this periodic tick started [s] (None: a tick between periods)
     missed: int = 0  # ticks skipped before it [-]
+    parts: PartsBlock | None = None  # the parts block read this tick (a cell with a conveyor; None: none read)
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,6 +103,10 @@ class Controller:
         self.robot = RobotObserver(s.plc_timeout)
         self.policy = ReplanPolicy(s)
         self.reach = ReachModel()  # where and when the operator reaches, for the choice among goals
+        self.parts = PartsTracker(s.parts_max_age) if s.parts else None  # a cell with a conveyor
+        self._anchors: dict[int, float] = {}  # id of a trajectory taken -> the time its t = 0 was verified for
+        if self.parts is not None:
+            self.policy.parts = self.parts.parts
         if s.reach_model:
             self.policy.penalties = self._penalties
         self.log = EventLog()
@@ -213,6 +219,8 @@ class Controller:
             self.latency.record_tick(inputs.lateness, inputs.missed)
         if inputs.read:
             self.link = self.robot.observe(inputs.feedback, inputs.link_up, now.mono)
+        if self.parts is not None:
+            self.parts.take(inputs.parts, now.mono)
         fb = self.robot.feedback
         if self.robot.new_scan and fb is not None:
             self.latency.record_scan(now.mono, fb.scan_counter)
@@ -234,7 +242,8 @@ class Controller:
         if self._in_flight is not None and now.mono - self._in_flight.requested > PLAN_TIMEOUT:
             self._in_flight = None
             self._protective_stop(f"planner failed: no answer within {PLAN_TIMEOUT:.1f} s", now)
-        human_problem = self.tracker.problem(now.mono)
+        human_problem = self.tracker.problem(now.mono) or (
+            self.parts.problem(now.mono) if self.parts is not None else None)
         est = self.tracker.estimate
         if est.version != self._processed:  # the first tick that acts on this sample: how long it waited
             self._processed = est.version
@@ -272,7 +281,7 @@ class Controller:
         assert v is not None and self.commanded is not None
         fault = (self.link.value if self.link is not Link.UP else human_problem) or (
             f"separation {v.separation.distance:.3f} m under S_p(0) {v.s_p_rest:.3f} m (ISO/TS 15066)"
-            if v.too_close else None)
+            if v.too_close else None) or self._late_against_parts(now)
         override, fault = (f.override, fault) if fault is not None else self.monitor.next_override(
             f.override, v, planned_speed, float(np.linalg.norm(self.commanded[1])), dt, self._braking)
         if fault is not None:
@@ -295,6 +304,21 @@ class Controller:
                 self.moves.finish(move, MoveState.DONE, "", now.wall)
             self.mode, self.commanded = Mode.IDLE, (p, np.zeros(3), np.zeros(3))
             self._end_motion()
+
+    def _late_against_parts(self, now: Now) -> str | None:
+        """Why the moving arm must stop for the parts: slowed past the timing its trajectory was verified for."""
+        f = self.follower
+        if self.parts is None or f.traj is None:
+            return None
+        anchor = self._anchors.get(id(f.traj))
+        if anchor is None:
+            return "no trajectory verified against the parts"
+        s = self.settings
+        late = LatenessGuard(s.part_stretch, s.part_lag, anchor).late(now.mono, f.tau)
+        if late is None:
+            return None
+        return (f"late against the parts: the arm is {late:.2f} s past the timing its trajectory was verified for "
+                f"(up to {s.part_stretch:g} tau + {s.part_lag:g} s)")
 
     def _start(self, now: Now, human_problem: str | None) -> PlanJob | None:
         """A plan from rest for the active move, or None with the move waiting for the reason named."""
@@ -346,8 +370,13 @@ class Controller:
             if d.action is Action.START:
                 self.follower.start(traj, d.arm)
                 self.mode = Mode.MOVING
+                self._anchors = {}
             else:
                 self.follower.schedule(traj, ctx.tau_switch or 0.0, d.arm)
+            if ctx.parts_at is not None:  # what the parts were verified for: the guard's anchor
+                if self.follower.traj is not None:
+                    self._anchors = {k: v for k, v in self._anchors.items() if k == id(self.follower.traj)}
+                self._anchors[id(traj)] = ctx.parts_at
             if d.index is not None:  # a choice among the move's goals: a change of a committed move's is a switch
                 switch = move.choose(d.index, d.switch or "chosen again", now.wall)
                 if switch is not None:

@@ -51,6 +51,9 @@ REASON_PATTERNS: tuple[tuple[str, JobReason], ...] = (
     (r"operator stop", JobReason.OPERATOR_STOP),
     (r"cancelled", JobReason.CANCELLED),
     (r"superseded", JobReason.SUPERSEDED),
+    (r"no parts data", JobReason.NO_PARTS_DATA),
+    (r"parts data stale", JobReason.PARTS_DATA_STALE),
+    (r"late against the parts", JobReason.LATE_AGAINST_PARTS),
 )
 _COMPILED = tuple((re.compile(p), code) for p, code in REASON_PATTERNS)
 NO_ACK_NEEDED = (JobReason.SUPERSEDED, JobReason.CANCELLED)  # ends of a job the PLC itself asked for

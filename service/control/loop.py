@@ -17,7 +17,7 @@ import asyncio
 import logging
 import time
 
-from gateway.blocks import Feedback, JobStatus
+from gateway.blocks import Feedback, JobStatus, PartsBlock
 
 from ..metrics import METRICS
 from .clock import Clock
@@ -57,6 +57,7 @@ class ControlLoop:
         self.period = controller.settings.tick_period
         self.task: asyncio.Task[None] | None = None
         self._feedback: Feedback | None = None
+        self._parts: PartsBlock | None = None  # the parts block read this period, for its tick only
         self.jobs = JobTable(controller)
         self._status: JobStatus | None = None  # the job-status block last written, and when (monotonic [s])
         self._status_at = -float("inf")
@@ -121,7 +122,7 @@ class ControlLoop:
         c = self.controller
         t0 = time.perf_counter()
         out = c.tick(self.clock.now(), TickInputs(self._feedback, self.link.connected, read, self.replanner.take(),
-                                                  lateness, missed))
+                                                  lateness, missed, self._parts if read else None))
         if out.setpoint is not None:
             self.link.submit(out.setpoint)
             METRICS.separation.set(min(out.setpoint.min_separation, 10.0))
@@ -142,6 +143,10 @@ class ControlLoop:
                 METRICS.tick_lateness.observe(late)
                 METRICS.ticks.inc()
                 self._feedback = await self.link.read()
+                self._parts = None
+                if self._feedback is not None and self.controller.settings.parts:
+                    self._parts = await self.link.read_parts()
+                    _raise_if_cancelled()
                 _raise_if_cancelled()
                 self._ticks += 1
                 plc_mode = self.controller.settings.move_source == "plc"

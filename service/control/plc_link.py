@@ -18,7 +18,7 @@ import numpy as np
 from pymodbus.exceptions import ModbusException
 
 from gateway import tags
-from gateway.blocks import Feedback, JobRequest, JobStatus, SetpointBlock
+from gateway.blocks import Feedback, JobRequest, JobStatus, PartsBlock, SetpointBlock
 from gateway.client import tag_client
 
 log = logging.getLogger("spader.plc_link")
@@ -80,6 +80,25 @@ class PlcLink:
                 r = await self.client.read_holding_registers(tags.JOB_HR, count=tags.JOB_COUNT,
                                                              device_id=tags.DEVICE_ID)
                 return None if r.isError() else JobRequest.from_registers(list(r.registers))
+            except (ModbusException, OSError) as exc:
+                self._lost(exc)
+                return None
+
+    async def read_parts(self) -> PartsBlock | None:
+        """The PLC's parts block now, in as few requests as Modbus allows (None: no answer; ``whole`` False: torn)."""
+        async with self._lock:
+            if not self.client.connected:
+                return None
+            try:
+                regs: list[int] = []
+                while len(regs) < tags.PARTS_COUNT:
+                    n = min(tags.MAX_REGISTERS_PER_READ, tags.PARTS_COUNT - len(regs))
+                    r = await self.client.read_holding_registers(tags.PARTS_HR + len(regs), count=n,
+                                                                 device_id=tags.DEVICE_ID)
+                    if r.isError():
+                        return None
+                    regs += list(r.registers)
+                return PartsBlock.from_registers(regs)
             except (ModbusException, OSError) as exc:
                 self._lost(exc)
                 return None

@@ -27,6 +27,7 @@ from ..core.arm_plan import ArmProblem
 from ..core.choice import STOPS_AT_ONCE, SWITCH_GAIN, MoveOff, blocking, initial_direction, time_bound
 from ..core.envelope import Envelope
 from ..core.geometry import FloatArray
+from ..core.parts import Part
 from ..core.pipeline import PlanProblem
 from ..core.trajectory import Trajectory
 from ..settings import Settings
@@ -93,9 +94,12 @@ class ReplanPolicy:
         self._last_goal_check = -np.inf  # monotonic [s]: the last choice in motion for a blocked goal
         # the expected wait for the operator at each of a move's goals from a start [m] (the controller's reach model)
         self.penalties: Callable[[FloatArray, FloatArray], FloatArray | None] | None = None
+        # the parts as they will be at a monotonic time [s] (a cell with a conveyor: the controller's PartsTracker)
+        self.parts: Callable[[float], tuple[Part, ...]] | None = None
 
     def _problem(self, start: FloatArray, goal: FloatArray, est: HumanEstimate, margin: float = 0.0,
-                 v: FloatArray | None = None, a: FloatArray | None = None) -> PlanProblem:
+                 v: FloatArray | None = None, a: FloatArray | None = None, at: float | None = None) -> PlanProblem:
+        """The tool's planning problem; with ``parts``, against them as they will be at ``at`` (monotonic [s])."""
         s = self.settings
         envelope = Envelope.empty() if self.fixed_path else est.predicted  # a fixed path ignores the person
         start = np.clip(start, s.box_lo, s.box_hi)
@@ -106,10 +110,13 @@ class ReplanPolicy:
             near = float(envelope.distance(start)) - START_SLACK
             if s.stop_distance <= near < clearance:
                 clearance = near
+        parts = self.parts(at) if self.parts is not None and at is not None else ()
         return PlanProblem(start=start, goal=goal, envelope=envelope,
                            clearance=clearance,
                            start_velocity=np.zeros(3) if v is None else v,
-                           start_acceleration=np.zeros(3) if a is None else a)
+                           start_acceleration=np.zeros(3) if a is None else a,
+                           parts=parts, part_clearance=s.part_clearance, part_stretch=s.part_stretch,
+                           part_lag=s.part_lag)
 
     def _job(self, ctx: PlanContext, problem: PlanProblem, arm: ArmFactory | None, seed: FloatArray | None,
              posture: FloatArray | None, move: Move | None = None, move_off: MoveOff | None = None) -> PlanJob:
@@ -143,8 +150,10 @@ class ReplanPolicy:
             return None
         self._last_start, self._start_version, self._refused = now.mono, est.version, None
         purpose = "new move" if move.state in (MoveState.PLANNING, MoveState.WAITING) else "resume"
-        ctx = PlanContext(move.id, generation, purpose, now.mono, start=np.array(start, dtype=float))
-        return self._job(ctx, self._problem(start, move.goal, est), arm, joints, joints, move, move_off)
+        ctx = PlanContext(move.id, generation, purpose, now.mono, start=np.array(start, dtype=float),
+                          parts_at=now.mono if self.parts is not None else None)
+        return self._job(ctx, self._problem(start, move.goal, est, at=now.mono), arm, joints, joints, move,
+                         move_off)
 
     def new_move(self) -> None:
         """A new move is tried at once, whatever was tried before."""
@@ -191,8 +200,10 @@ class ReplanPolicy:
         if ahead is None:
             return None  # too near the end to switch: the monitor and the tool check keep watch
         p, v, a, tau = ahead
-        ctx = PlanContext(move.id, generation, purpose, now.mono, traj_id=follower.traj_id, tau_switch=tau)
-        problem = self._problem(p, move.goal, est, SHORTCUT_MARGIN if purpose == "shortcut" else 0.0, v, a)
+        at = now.mono + (tau - follower.tau)  # its t = 0 at the earliest: the arm at full speed until the switch
+        ctx = PlanContext(move.id, generation, purpose, now.mono, traj_id=follower.traj_id, tau_switch=tau,
+                          parts_at=at if self.parts is not None else None)
+        problem = self._problem(p, move.goal, est, SHORTCUT_MARGIN if purpose == "shortcut" else 0.0, v, a, at)
         seed = follower.joints_at(tau)
         seed = joints if seed is None else seed
         posture = follower.arm.schedule.at(tau) if follower.arm is not None else seed

@@ -57,6 +57,7 @@ class PlanContext:
     traj_id: int | None = None  # in motion: the trajectory it continues
     tau_switch: float | None = None  # in motion: trajectory time of that trajectory it starts from [s]
     start: FloatArray | None = None  # from rest: where the arm stands [m]
+    parts_at: float | None = None  # with parts: the monotonic time [s] the plan's t = 0 was verified against them for
 
     @property
     def from_rest(self) -> bool:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gateway.blocks import Feedback, SetpointBlock
+from gateway.blocks import Feedback, PartRecord, PartsBlock, SetpointBlock
 from gateway.tags import CommandMode, Status
 from service.control import Controller, HumanSample, Now, TickInputs, TickOutputs
 from service.control.replanner import PlanJob, PlanOutcome, auto_planner
@@ -60,6 +60,9 @@ class Cell:
         self.link = True
         self.jobs: list[PlanJob] = []
         self.blocks: list[SetpointBlock] = []
+        self.parts: list[PartRecord] | None = None  # a conveyor's parts the fake PLC publishes (None: no block)
+        self.parts_seq = 0
+        self.publishing = True  # False: the PLC's parts block stops changing (stale)
 
     def now(self) -> Now:
         return self.clock.now()
@@ -68,13 +71,32 @@ class Cell:
         self.clock.advance(dt)
         self.scan += 1
         fb = Feedback(self.scan, self.status, 0, 0, self.tool.copy(), joints_at(self.tool))
-        out = self.c.tick(self.now(), TickInputs(fb if self.link else None, self.link, plans=plans))
+        out = self.c.tick(self.now(), TickInputs(fb if self.link else None, self.link, plans=plans,
+                                                 parts=self._parts_block(dt)))
         if out.setpoint is not None:
             self.blocks.append(out.setpoint)
             self._scan(out.setpoint)
         if out.plan is not None:
             self.jobs.append(out.plan)
         return out
+
+    def _parts_block(self, dt: float) -> PartsBlock | None:
+        """The parts block this scan: each riding part moved on by ``dt`` [s] to its stop (None: no conveyor)."""
+        if self.parts is None:
+            return None
+        if self.publishing:
+            self.parts_seq += 1
+            moved = []
+            for r in self.parts:
+                if r.stop is not None and np.any(r.velocity):
+                    step, left = r.velocity * dt, r.stop - r.center
+                    if float(np.linalg.norm(step)) >= float(np.linalg.norm(left)):
+                        r = PartRecord(r.id, r.state, r.stop.copy(), r.size)
+                    else:
+                        r = PartRecord(r.id, r.state, r.center + step, r.size, r.velocity, r.stop)
+                moved.append(r)
+            self.parts = moved
+        return PartsBlock(self.parts_seq, parts=tuple(self.parts))
 
     def _scan(self, sp: SetpointBlock) -> None:
         status = Status(0)

@@ -124,6 +124,10 @@ def test_a_stop_job_holds_the_arm_until_resumed_and_the_status_says_why():
     ("operator stop: the arm holds until POST /v1/resume", JobReason.OPERATOR_STOP),
     ("cancelled by the PLC's job table", JobReason.CANCELLED),
     ("superseded by move 3", JobReason.SUPERSEDED),
+    ("no parts data: the PLC has not published its parts block", JobReason.NO_PARTS_DATA),
+    ("parts data stale: the PLC's parts block has not changed for 0.12 s", JobReason.PARTS_DATA_STALE),
+    ("late against the parts: the arm is 0.01 s past the timing its trajectory was verified for",
+     JobReason.LATE_AGAINST_PARTS),
     ("", JobReason.NONE),
     ("something new", JobReason.OTHER),
 ])
