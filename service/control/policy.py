@@ -122,6 +122,9 @@ class ReplanPolicy:
              posture: FloatArray | None, move: Move | None = None, move_off: MoveOff | None = None) -> PlanJob:
         """The job for ``problem``; for a ``move`` with alternatives, a choice among its goals."""
         whole = arm(seed, posture) if arm is not None and seed is not None and posture is not None else None
+        if whole is not None and problem.parts:  # the links keep clear of the parts too
+            whole = replace(whole, parts=problem.parts, part_clearance=problem.part_clearance,
+                            part_stretch=problem.part_stretch, part_lag=problem.part_lag)
         if move is not None and move.alternatives and whole is not None:
             penalties = self.penalties(problem.start, move.goals) if self.penalties is not None else None
             return PlanJob(ctx, problem, whole, strategy="direct" if self.fixed_path else "auto", goals=move.goals,

@@ -245,6 +245,21 @@ def _certify(traj: Trajectory, tau: FloatArray, q: FloatArray, sep: FloatArray, 
     return worst
 
 
+def obstacle_bound(path: ArmPath, traj: Trajectory, obstacles: Envelope, clearance: float) -> float:
+    """The least distance [m] of the moving links along ``path`` (of ``traj``) to static ``obstacles``.
+
+    Certified between the samples as the separation from the person is; ``obstacles``: the parts'
+    tracks (``core.parts.swept_envelope``). Decided against ``clearance`` [m]: a sample under it
+    answers at once.
+    """
+    if obstacles.is_empty:
+        return float("inf")
+    sep, _, _ = _separations(path.q, obstacles)
+    if float(np.min(sep)) < clearance:
+        return float(np.min(sep))
+    return min(float(np.min(sep)), _certify(traj, path.tau, path.q, sep, path.schedule, obstacles, clearance))
+
+
 @dataclass(frozen=True)
 class SpeedPrediction:
     """What the monitor will allow along a trajectory, if the person stays where predicted."""

@@ -39,11 +39,13 @@ from .arm import (
     certified,
     choose_posture,
     least_duration,
+    obstacle_bound,
     predict,
     predict_speed,
 )
 from .envelope import Envelope
 from .geometry import FloatArray
+from .parts import DEFAULT_PART_CLEARANCE, Part, swept_envelope
 from .pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 from .ssm import SsmParameters
 
@@ -76,6 +78,13 @@ class ArmProblem:
     # included (None: from the planner's start). ``time.perf_counter`` is CLOCK_MONOTONIC on Linux, one
     # clock for the service and its planner process.
     sent: float | None = None
+    # Parts with known motion (``core.parts``), from the trajectory's t = 0: every link keeps ``part_clearance`` from
+    # each part's track over the whole window the monitor may stretch the move to (stretch T + lag): a static,
+    # conservative set, certified between the samples like the person (the tool itself is verified in space-time).
+    parts: tuple[Part, ...] = ()
+    part_clearance: float = DEFAULT_PART_CLEARANCE  # [m]
+    part_stretch: float = 1.0  # [-]
+    part_lag: float = 0.0  # [s]
 
 
 @dataclass(frozen=True, eq=False)
@@ -293,6 +302,13 @@ def certify_best(j: Judgement, arm: ArmProblem) -> ArmPlan:
         if path.bound < arm.link_clearance:
             rejected.append(replace(cand, link_bound=path.bound, verdict=f"links too close ({path.bound:.3f} m)"))
             continue
+        if arm.parts:
+            tracks = swept_envelope(arm.parts, arm.part_stretch * result.trajectory.duration + arm.part_lag)
+            to_parts = obstacle_bound(path, result.trajectory, tracks, arm.part_clearance)
+            if to_parts < arm.part_clearance:
+                rejected.append(replace(cand, link_bound=path.bound,
+                                        verdict=f"links too close to a part's track ({to_parts:.3f} m)"))
+                continue
         best = (replace(cand, link_bound=path.bound, verdict="chosen"), result, path, speed)
         ranked.append(best[0])
     if best is None:
