@@ -25,6 +25,8 @@ from .tags import (
     PARTS_TAGS,
     BeltState,
     CommandMode,
+    GripperCommand,
+    GripperStatus,
     JobCommand,
     JobReason,
     JobState,
@@ -42,6 +44,11 @@ def _vec(x: object) -> Vec:
     return np.asarray(x, dtype=float).reshape(3)
 
 
+def _gripper(raw: int) -> GripperCommand:
+    """The gripper command on the wire (an unknown value: no change)."""
+    return GripperCommand(raw) if raw in GripperCommand._value2member_map_ else GripperCommand.KEEP
+
+
 @dataclass(frozen=True, eq=False)
 class SetpointBlock:
     """The service's command: mode, speed override [0, 1], tool setpoint (p [m], v [m/s], a [m/s^2]), SSM figures."""
@@ -56,6 +63,7 @@ class SetpointBlock:
     posture: Vec = field(default_factory=lambda: np.zeros(7))  # held by the PLC's IK (all 0: its present joints) [rad]
     heartbeat: int = 0  # stamped by the link on every write
     command_seq: int = 0  # stamped by the link: +1 when the position setpoint changes
+    gripper: GripperCommand = GripperCommand.KEEP
 
     def stamped(self, heartbeat: int, command_seq: int) -> SetpointBlock:
         """The same command with the link's heartbeat and sequence."""
@@ -71,6 +79,7 @@ class SetpointBlock:
         for name, vec in vectors:
             out.update({f"{name}_{ax}": float(vec[k]) for k, ax in enumerate("xyz")})
         out.update({f"posture_q{j + 1}": float(q) for j, q in enumerate(self.posture)})
+        out["gripper_command"] = float(int(self.gripper))
         return out
 
     def registers(self) -> list[int]:
@@ -85,7 +94,7 @@ class SetpointBlock:
         return cls(mode, _vec([v[f"setpoint_{a}"] for a in "xyz"]), _vec([v[f"setpoint_v_{a}"] for a in "xyz"]),
                    _vec([v[f"setpoint_a_{a}"] for a in "xyz"]), v["speed_override"], v["min_separation"],
                    v["protective_separation"], np.array([v[f"posture_q{j}"] for j in range(1, 8)]),
-                   int(v["heartbeat"]), int(v["command_seq"]))
+                   int(v["heartbeat"]), int(v["command_seq"]), _gripper(int(v.get("gripper_command", 0))))
 
     @classmethod
     def from_registers(cls, regs: list[int]) -> SetpointBlock:
@@ -103,11 +112,14 @@ class Feedback:
     fault_code: int
     tool: Vec
     joints: Vec
+    gripper: GripperStatus = GripperStatus(0)
+    gripper_part: int = 0  # the id of the part held (0: none)
 
     def values(self) -> dict[str, float]:
         """SI values by tag name."""
         out = {"scan_counter": float(self.scan_counter & 0xFFFF), "status": float(int(self.status)),
-               "applied_seq": float(self.applied_seq & 0xFFFF), "fault_code": float(self.fault_code)}
+               "applied_seq": float(self.applied_seq & 0xFFFF), "fault_code": float(self.fault_code),
+               "gripper_status": float(int(self.gripper)), "gripper_part": float(self.gripper_part & 0xFFFF)}
         out.update({f"tool_{ax}": float(self.tool[k]) for k, ax in enumerate("xyz")})
         out.update({f"q{j + 1}": float(q) for j, q in enumerate(self.joints)})
         return out
@@ -122,7 +134,8 @@ class Feedback:
         v = codec.decode_feedback(regs)
         return cls(int(v["scan_counter"]), Status(int(v["status"]) & sum(Status)), int(v["applied_seq"]),
                    int(v["fault_code"]), _vec([v[f"tool_{a}"] for a in "xyz"]),
-                   np.array([v[f"q{j}"] for j in range(1, 8)]))
+                   np.array([v[f"q{j}"] for j in range(1, 8)]),
+                   GripperStatus(int(v["gripper_status"]) & sum(GripperStatus)), int(v["gripper_part"]))
 
 
 @dataclass(frozen=True, eq=False)

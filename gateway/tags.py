@@ -8,9 +8,9 @@ from SI (wire = SI * scale) and is applied only in ``gateway.codec``.
 
 Blocks:
 
-* ``setpoint`` holding registers 0..39, written by the service only;
-* ``feedback`` holding registers 100..123, written by the PLC emulator only, and mirrored
-  by the gateway into the input registers 0..23 that every client reads;
+* ``setpoint`` holding registers 0..40, written by the service only;
+* ``feedback`` holding registers 100..125, written by the PLC emulator only, and mirrored
+  by the gateway into the input registers 0..25 that every client reads;
 * ``job`` holding registers 200..250, written by the PLC only: the production's request to the
   service (a sequence, a command, a count and up to ``MAX_JOB_GOALS`` candidate goals);
 * ``job_status`` holding registers 300..306, written by the service only: its answer (the
@@ -79,6 +79,22 @@ class Fault(IntEnum):
     SETPOINT_OUTSIDE_BOX = 3
     SETPOINT_OVER_SPEED = 4
     COMMANDED_STOP = 5
+
+
+class GripperCommand(IntEnum):
+    """Values of the ``gripper_command`` tag: what the service wants of the gripper."""
+
+    KEEP = 0  # no change
+    CLOSE = 1  # grasp: the PLC confirms a part in the gripper (``GripperStatus.GRASPED``) or reports none
+    OPEN = 2  # release: a part held is placed where it is
+
+
+class GripperStatus(IntFlag):
+    """Bits of the ``gripper_status`` tag written by the PLC."""
+
+    CLOSED = 1 << 0
+    GRASPED = 1 << 1  # a part is held: grasp confirmed (``gripper_part`` names it)
+    EMPTY = 1 << 2  # closed on nothing: the grasp failed
 
 
 class JobCommand(IntEnum):
@@ -181,6 +197,7 @@ SETPOINT_TAGS: tuple[Tag, ...] = (
     *[Tag(f"posture_q{j}", "setpoint", 26 + 2 * (j - 1), "float32", "deg", DEG,
           f"joint {j} of the posture the PLC's IK holds the arm's redundancy to (all 0: the present joints)")
       for j in range(1, 8)],
+    Tag("gripper_command", "setpoint", 40, "uint16", "enum", 1.0, "0 no change, 1 close (grasp), 2 open (release)"),
 )
 
 FEEDBACK_TAGS: tuple[Tag, ...] = (
@@ -192,6 +209,9 @@ FEEDBACK_TAGS: tuple[Tag, ...] = (
         "4 over speed, 5 commanded stop"),
     *_xyz("feedback", "tool", 4, "mm", MM, "actual tool position"),
     *[Tag(f"q{j}", "feedback", 10 + 2 * (j - 1), "float32", "deg", DEG, f"joint angle {j}") for j in range(1, 8)],
+    Tag("gripper_status", "feedback", 24, "uint16", "bits", 1.0, "bit 0 closed, 1 grasp confirmed (a part held), "
+        "2 closed on nothing"),
+    Tag("gripper_part", "feedback", 25, "uint16", "count", 1.0, "the id of the part held (0: none)"),
 )
 
 MAX_JOB_GOALS = 8  # candidate goals a job offers at most [-]

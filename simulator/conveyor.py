@@ -13,6 +13,11 @@ trip, an operator stop) stops the belt; nothing moves and nothing comes on until
 What the PLC publishes of each part (``Conveyor.parts``) is what the service plans against: its
 centre now, its velocity and where it will stop (``stops_at``), in the planning contract's terms
 (``service.core.parts.Part``). Pure, SI units, time on the PLC's clock [s].
+
+The gripper takes a part from the pick station (``grasp``: the tool point within ``GRASP_TOLERANCE``
+of its grasp point, the centre of its top face) and puts it down where the tool is (``release``):
+a placed part stands there, an obstacle, until it is taken away ``placed_kept`` later (by the
+operator from the fixture, or into storage).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from service.core.geometry import FloatArray
 from service.core.parts import Part
 
 Vec3 = tuple[float, float, float]
+GRASP_TOLERANCE = 0.01  # the tool point within this of a part's grasp point grasps it [m]
 
 
 class BeltLayout(BaseModel):
@@ -43,7 +49,9 @@ class BeltLayout(BaseModel):
     period: float = Field(default=3.0, gt=0.0, le=600.0)  # a new part every [s] (the indexing cycle)
     spacing: float = Field(default=0.07, gt=0.0, le=1.0)  # centre to centre of queued parts [m]
     part_size: Vec3 = (0.04, 0.04, 0.04)  # each part's box [m]
-    capacity: int = Field(default=4, ge=1, le=MAX_PARTS)  # parts on the belt at most [-]
+    capacity: int = Field(default=4, ge=1, le=MAX_PARTS - 4)  # parts on the belt at most (the block's others:
+    # the part carried and those placed) [-]
+    placed_kept: float = Field(default=10.0, gt=0.0, le=3600.0)  # a placed part stands this long, then is taken [s]
 
     @model_validator(mode="after")
     def _shape(self) -> BeltLayout:
@@ -81,8 +89,15 @@ class _Riding:
 
 
 @dataclass
+class _Placed:
+    id: int
+    center: FloatArray
+    since: float  # on the PLC's clock [s]
+
+
+@dataclass
 class Conveyor:
-    """The belt and its parts; ``step`` advances it, ``parts`` says what is on it."""
+    """The belt and its parts, the part carried and those placed; ``step`` advances it, ``parts`` says where."""
 
     layout: BeltLayout
     state: BeltState = BeltState.STOPPED
@@ -90,9 +105,14 @@ class Conveyor:
     riding: list[_Riding] = field(default_factory=list)  # front (nearest the pick station) first
     next_id: int = 1
     since_part: float = math.inf  # since the last part came on [s] (inf: one comes on at the start)
+    carried: tuple[int, FloatArray] | None = None  # the part in the gripper: id, its centre less the tool point [m]
+    placed: list[_Placed] = field(default_factory=list)
+    clock: float = 0.0  # the PLC's time [s]
 
     def step(self, dt: float, running: bool) -> None:
         """Advance ``dt`` [s]; ``running`` False is the interlock: the belt stops, nothing comes on."""
+        self.clock += dt
+        self.placed = [p for p in self.placed if self.clock - p.since < self.layout.placed_kept]
         if not running:
             self.state = BeltState.INTERLOCKED if self.state is not BeltState.STOPPED else BeltState.STOPPED
             return
@@ -122,12 +142,38 @@ class Conveyor:
         self.riding.pop(0)
         return True
 
+    def grasp(self, tool: FloatArray) -> int | None:
+        """Close the gripper at ``tool`` [m]: the part standing at the pick station whose grasp point is there."""
+        if self.carried is not None or not self.riding or self.riding[0].state is not PartState.AT_PICK:
+            return None
+        front = self.riding[0]
+        top = self.center(front.s) + np.array([0.0, 0.0, self.layout.part_size[2] / 2])
+        if float(np.linalg.norm(np.asarray(tool, float) - top)) > GRASP_TOLERANCE:
+            return None
+        self.riding.pop(0)
+        self.carried = (front.id, self.center(front.s) - np.asarray(tool, float))
+        return front.id
+
+    def release(self, tool: FloatArray) -> int | None:
+        """Open the gripper at ``tool`` [m]: the part carried stands where it is now."""
+        if self.carried is None:
+            return None
+        pid, offset = self.carried
+        while len(self.placed) >= MAX_PARTS - self.layout.capacity - 1:  # the block holds them all: storage is full,
+            self.placed.pop(0)  # the oldest placed is taken away now
+        self.placed.append(_Placed(pid, np.asarray(tool, float) + offset, self.clock))
+        self.carried = None
+        return pid
+
     def center(self, s: float) -> FloatArray:
         """The point ``s`` [m] along the belt, at the parts' centre height."""
         return np.asarray(self.layout.entry, float) + self.layout.direction * s
 
-    def parts(self) -> list[tuple[Part, PartState]]:
-        """Each part on the belt as the planner knows it (centre, velocity, where it stops) and its state."""
+    def parts(self, tool: FloatArray | None = None) -> list[tuple[Part, PartState]]:
+        """Each part as the planner knows it (centre, velocity, where it stops) and its state.
+
+        The belt's first, then the one carried (at ``tool`` [m]), then those placed.
+        """
         size = np.asarray(self.layout.part_size, float)
         out = []
         moving = self.state is BeltState.RUNNING
@@ -137,6 +183,9 @@ class Conveyor:
             v = self.layout.direction * self.layout.speed if rides else np.zeros(3)
             out.append((Part(part.id, self.center(part.s), size, v, self.center(stop) if rides else None),
                         part.state))
+        if self.carried is not None and tool is not None:
+            out.append((Part(self.carried[0], np.asarray(tool, float) + self.carried[1], size), PartState.CARRIED))
+        out += [(Part(p.id, p.center, size), PartState.PLACED) for p in self.placed]
         return out
 
 

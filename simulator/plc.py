@@ -41,7 +41,7 @@ from pymodbus.exceptions import ModbusException
 from gateway import tags
 from gateway.blocks import Feedback, PartRecord, PartsBlock, SetpointBlock
 from gateway.client import EventLoop, Port, loop_factory, tag_client
-from gateway.tags import CommandMode, Fault, Status
+from gateway.tags import CommandMode, Fault, GripperCommand, GripperStatus, Status
 from service.core import ik
 from service.core.arm import MAX_POSTURE_RATE
 
@@ -133,6 +133,8 @@ class Plc:
     tool_history: deque[tuple[float, np.ndarray]] = field(default_factory=deque)
     conveyor: conveyor_file.Conveyor | None = None
     parts_seq: int = 0
+    gripper_wanted: GripperCommand = GripperCommand.OPEN  # the last command applied (at power-up: open)
+    gripper: GripperStatus = GripperStatus(0)
 
 
 def interlocked(plc: Plc) -> bool:
@@ -140,12 +142,38 @@ def interlocked(plc: Plc) -> bool:
     return bool(plc.tripped or plc.status & (Status.PROTECTIVE_STOP | Status.WATCHDOG_TRIPPED) or plc.fault)
 
 
+def apply_gripper(plc: Plc, sp: SetpointBlock) -> None:
+    """A change of the gripper command: close grasps the part at the tool (if any), open places the one held.
+
+    Applied while the controller is not tripped; without a conveyor there is nothing to grasp.
+    """
+    want = sp.gripper
+    if want is GripperCommand.KEEP or want is plc.gripper_wanted or plc.tripped or plc.conveyor is None:
+        return
+    plc.gripper_wanted = want
+    tool = plc.world.tool()
+    if want is GripperCommand.CLOSE:
+        pid = plc.conveyor.grasp(tool)
+        plc.gripper = GripperStatus.CLOSED | (GripperStatus.GRASPED if pid is not None else GripperStatus.EMPTY)
+        log.info("gripper closed: %s", f"part {pid} grasped" if pid is not None else "nothing to grasp")
+    else:
+        pid = plc.conveyor.release(tool)
+        plc.gripper = GripperStatus(0)
+        log.info("gripper open: %s", f"part {pid} placed" if pid is not None else "nothing held")
+
+
+def carried_id(plc: Plc) -> int | None:
+    """The id of the part in the gripper (None: none)."""
+    return None if plc.conveyor is None or plc.conveyor.carried is None else plc.conveyor.carried[0]
+
+
 def parts_block(plc: Plc) -> PartsBlock:
     """The parts block of this scan: the belt and each part on it, as the planner will predict them."""
     conv = plc.conveyor
     assert conv is not None
     plc.parts_seq = (plc.parts_seq + 1) & 0xFFFF
-    parts = tuple(PartRecord(p.id, state, p.center, p.size, p.velocity, p.stops_at) for p, state in conv.parts())
+    parts = tuple(PartRecord(p.id, state, p.center, p.size, p.velocity, p.stops_at)
+                  for p, state in conv.parts(plc.world.tool()))
     return PartsBlock(plc.parts_seq, conv.state, conv.position, conv.layout.speed, parts)
 
 
@@ -270,7 +298,7 @@ def feedback(plc: Plc) -> Feedback:
     """The feedback block of this scan."""
     w = plc.world
     return Feedback(plc.scan & 0xFFFF, Status(plc.status), max(plc.applied_seq, 0), int(plc.fault), w.tool(),
-                    w.joints())
+                    w.joints(), plc.gripper, carried_id(plc) or 0)
 
 
 LINK_DOWN = SetpointBlock(CommandMode.HOLD, np.zeros(3))  # what a scan sees when the gateway does not answer
@@ -323,9 +351,10 @@ async def run_plc(plc: Plc) -> None:
             plc.sim_time += plc.elapsed
             part_distance = None
             if plc.conveyor is not None:
+                apply_gripper(plc, sp)
                 plc.conveyor.step(plc.elapsed, not interlocked(plc))
-                plc.world.set_parts([(p.id, p.center, p.size) for p, _ in plc.conveyor.parts()])
-                part_distance = plc.world.parts_distance()
+                plc.world.set_parts([(p.id, p.center, p.size) for p, _ in plc.conveyor.parts(plc.world.tool())])
+                part_distance = plc.world.parts_distance(carried=carried_id(plc))
             if scenario is not None:
                 distance = plc.world.human_distance(near=None if last_distance is None else
                                                     last_distance + DISTANCE_SLACK)
@@ -352,7 +381,7 @@ async def run_plc(plc: Plc) -> None:
                                     "human_distance": distance, "lateness": max(now - next_t, 0.0),
                                     **({"part_distance": part_distance, "belt": int(plc.conveyor.state),
                                         "parts": [[p.id, int(s), *np.round(p.center, 5).tolist()]
-                                                  for p, s in plc.conveyor.parts()]}
+                                                  for p, s in plc.conveyor.parts(fb.tool)]}
                                        if plc.conveyor is not None else {}),
                                     "busy": time.monotonic() - now}) + "\n")
                 if now - flushed >= RECORD_FLUSH:  # a crash loses at most this much of the record

@@ -44,8 +44,9 @@ class RecordRow(BaseModel):
         description="the true least distance between the arm's links and the operator's body with hands "
                     "(pybullet; 2.0 when the operator is out of the cell, null when the world has no operator) [m]")
     part_distance: float | None = Field(
-        default=None, description="the true least distance between the arm's links and any part's box (pybullet; 1.0 "
-                                  "when none is nearer; absent or null when the PLC drives no conveyor) [m]")
+        default=None, description="the true least distance of the arm's links and the part it carries to any "
+                                  "other part's box (pybullet; 1.0 when none is nearer; absent or null when the PLC "
+                                  "drives no conveyor) [m]")
     belt: int | None = Field(default=None, description="the conveyor's state (docs/tags.md, `belt_state`); absent "
                                                        "or null without a conveyor [-]")
     parts: list[tuple[int, int, float, float, float]] | None = Field(

@@ -166,12 +166,21 @@ class CellWorld:
         for pid in set(self.part_bodies) - shown:
             pb.removeBody(self.part_bodies.pop(pid), physicsClientId=self.client)
 
-    def parts_distance(self, max_distance: float = 1.0) -> float:
-        """True least distance [m] of any arm link to any part's box (getClosestPoints), up to ``max_distance``."""
+    def parts_distance(self, max_distance: float = 1.0, carried: int | None = None) -> float:
+        """True least distance [m] of the arm and the part it carries to every other part (getClosestPoints).
+
+        Up to ``max_distance``; ``carried``: the id of the part in the gripper (it touches the flange).
+        """
         best = max_distance
-        for body in self.part_bodies.values():
-            for pt in pb.getClosestPoints(self.arm, body, best, physicsClientId=self.client):
-                best = min(best, float(pt[8]))
+        held = self.part_bodies.get(carried) if carried is not None else None
+        for pid, body in self.part_bodies.items():
+            if pid == carried:
+                continue
+            for other in (self.arm, held):
+                if other is None:
+                    continue
+                for pt in pb.getClosestPoints(other, body, best, physicsClientId=self.client):
+                    best = min(best, float(pt[8]))
         return best
 
     def _new_body(self, key: tuple[int, int]) -> int:

@@ -72,3 +72,32 @@ def test_a_part_is_taken_only_from_the_pick_station_and_the_queue_moves_up():
 def test_a_layout_whose_parts_would_overlap_is_an_error_naming_the_field():
     with pytest.raises(ValidationError, match="spacing"):
         BeltLayout(entry=(0.05, 0.1, 0.1), pick=(0.45, 0.1, 0.1), spacing=0.03, part_size=(0.05, 0.04, 0.04))
+
+
+def test_the_gripper_takes_the_part_at_the_pick_station_by_its_top_and_places_it_where_the_tool_is():
+    conv = Conveyor(LAYOUT)
+    _run(conv, 12.0)
+    front, _ = conv.parts()[0]
+    top = front.center + np.array([0.0, 0.0, LAYOUT.part_size[2] / 2])
+    assert conv.grasp(top + np.array([0.0, 0.03, 0.0])) is None  # not at its grasp point
+    assert conv.grasp(top + np.array([0.0, 0.0, 0.005])) == front.id
+    tool = np.array([0.3, 0.4, 0.3])
+    carried = [(p, s) for p, s in conv.parts(tool) if s is PartState.CARRIED]
+    assert len(carried) == 1 and carried[0][0].id == front.id
+    np.testing.assert_allclose(carried[0][0].center, tool + np.array([0.0, 0.0, -0.025]), atol=1e-9)
+    assert conv.release(tool) == front.id and conv.carried is None
+    (placed, state), = [(p, s) for p, s in conv.parts() if p.id == front.id]
+    assert state is PartState.PLACED
+    np.testing.assert_allclose(placed.center, tool + np.array([0.0, 0.0, -0.025]), atol=1e-9)
+    _run(conv, LAYOUT.placed_kept + 0.1)
+    assert all(p.id != front.id for p, _ in conv.parts())  # taken away
+
+
+def test_every_part_fits_the_parts_block_however_many_are_placed():
+    conv = Conveyor(LAYOUT)
+    for _ in range(10):
+        _run(conv, 6.0)
+        front, _ = conv.parts()[0]
+        assert conv.grasp(front.center + np.array([0.0, 0.0, LAYOUT.part_size[2] / 2])) == front.id
+        conv.release(np.array([0.3, 0.4, 0.3]))
+        assert len(conv.parts()) <= 8

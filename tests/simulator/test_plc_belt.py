@@ -10,8 +10,8 @@ import pytest
 from pymodbus.client import AsyncModbusTcpClient
 
 from gateway import codec, tags
-from gateway.blocks import PartsBlock
-from gateway.tags import BeltState, PartState
+from gateway.blocks import Feedback, PartsBlock
+from gateway.tags import BeltState, GripperCommand, GripperStatus, PartState
 from simulator.conveyor import BeltLayout, dump
 
 from ..helpers import free_port, spader_process
@@ -97,3 +97,60 @@ def test_the_belt_runs_only_while_the_plc_runs_and_its_parts_move_as_published(t
                                   str(tags.PARTS_HR), "-c", "7", "127.0.0.1"], capture_output=True, text=True,
                                  timeout=20).stdout
             assert f"[{tags.PARTS_HR + 1}]: \t{int(BeltState.INTERLOCKED)}" in out, out
+
+
+def test_the_gripper_grasps_the_part_at_the_pick_station_and_places_it_and_the_feedback_says_so(tmp_path):
+    belt = tmp_path / "belt.json"
+    dump(BELT, belt)
+    top = np.array(BELT.pick) + np.array([0.0, 0.0, BELT.part_size[2] / 2])  # the grasp point at the pick station
+    port = free_port()
+    with spader_process("gateway", "--port", str(port), port=port), \
+            spader_process("plc", "--gateway-port", str(port), "--start", ",".join(map(str, top)), "--belt",
+                           str(belt)):
+        async def scenario():
+            svc = AsyncModbusTcpClient("127.0.0.1", port=port, source_address=("127.0.0.2", 0), retries=0)
+            assert await svc.connect()
+            hb = 0
+
+            async def command(seconds: float, gripper: GripperCommand, mode: int = 0, at=top) -> None:
+                nonlocal hb
+                for _ in range(round(seconds / 0.01)):
+                    hb += 1
+                    sp = _sp(heartbeat=hb, command_seq=4, command_mode=mode, gripper_command=int(gripper),
+                             setpoint_x=at[0], setpoint_y=at[1], setpoint_z=at[2])
+                    await svc.write_registers(0, codec.encode_setpoints(sp), device_id=1)
+                    await asyncio.sleep(0.01)
+
+            try:
+                deadline = time.monotonic() + 30
+                while time.monotonic() < deadline:  # the belt runs while the service speaks; a part comes to rest
+                    await command(0.2, GripperCommand.KEEP)
+                    block = await _parts(svc)
+                    if block.parts and block.parts[0].state is PartState.AT_PICK:
+                        break
+                first = block.parts[0]
+                await command(0.1, GripperCommand.CLOSE)
+                fb = await _feedback(svc)
+                assert fb.gripper & GripperStatus.GRASPED and fb.gripper_part == first.id, fb
+                held = next(p for p in (await _parts(svc)).parts if p.id == first.id)
+                assert held.state is PartState.CARRIED
+                np.testing.assert_allclose(held.center, fb.tool - np.array([0.0, 0.0, BELT.part_size[2] / 2]),
+                                           atol=2e-3)
+                await command(0.1, GripperCommand.OPEN)
+                fb = await _feedback(svc)
+                assert fb.gripper == GripperStatus(0) and fb.gripper_part == 0
+                placed = next(p for p in (await _parts(svc)).parts if p.id == first.id)
+                assert placed.state is PartState.PLACED and not np.any(placed.velocity)
+                # closing on nothing says so: no part is at the tool now
+                await command(0.1, GripperCommand.CLOSE, at=top + np.array([0.0, 0.0, 0.1]))
+                fb = await _feedback(svc)
+                assert fb.gripper & GripperStatus.EMPTY and not fb.gripper & GripperStatus.GRASPED
+            finally:
+                svc.close()
+
+        asyncio.run(scenario())
+
+
+async def _feedback(client) -> Feedback:
+    r = await client.read_input_registers(tags.FEEDBACK_IR, count=tags.FEEDBACK_COUNT, device_id=1)
+    return Feedback.from_registers(list(r.registers))
