@@ -151,11 +151,13 @@ class JobRequest:
     command: int
     goals: Vec = field(default_factory=lambda: np.zeros((0, 3)))
     count: int = 0
+    part: int = 0  # a pick's part id
 
     def registers(self) -> list[int]:
         """The job block's registers (unused candidates written as 0)."""
         v = {"job_seq": float(self.seq & 0xFFFF), "job_command": float(self.command),
-             "job_count": float(self.count if self.count else len(self.goals))}
+             "job_count": float(self.count if self.count else len(self.goals)),
+             "job_part": float(self.part & 0xFFFF)}
         goals = np.asarray(self.goals, dtype=float).reshape(-1, 3)
         for k in range(1, MAX_JOB_GOALS + 1):
             g = goals[k - 1] if k <= len(goals) else np.zeros(3)
@@ -169,7 +171,7 @@ class JobRequest:
         count = int(v["job_count"])
         n = min(max(count, 0), MAX_JOB_GOALS)
         goals = np.array([[v[f"job_goal{k}_{a}"] for a in "xyz"] for k in range(1, n + 1)]).reshape(-1, 3)
-        return cls(int(v["job_seq"]), int(v["job_command"]), goals, count)
+        return cls(int(v["job_seq"]), int(v["job_command"]), goals, count, int(v["job_part"]))
 
     @property
     def known_command(self) -> JobCommand | None:

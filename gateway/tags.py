@@ -11,7 +11,7 @@ Blocks:
 * ``setpoint`` holding registers 0..40, written by the service only;
 * ``feedback`` holding registers 100..125, written by the PLC emulator only, and mirrored
   by the gateway into the input registers 0..25 that every client reads;
-* ``job`` holding registers 200..250, written by the PLC only: the production's request to the
+* ``job`` holding registers 200..251, written by the PLC only: the production's request to the
   service (a sequence, a command, a count and up to ``MAX_JOB_GOALS`` candidate goals);
 * ``job_status`` holding registers 300..306, written by the service only: its answer (the
   sequence it took, the chosen candidate, the move's state and a reason code, ``JobReason``);
@@ -106,6 +106,8 @@ class JobCommand(IntEnum):
     RESUME = 3  # release a STOP
     CANCEL = 4  # end the running job (failed, cancelled): a moving arm stops where it is
     ACKNOWLEDGE = 5  # acknowledge a failed job: the status goes back to idle, and a new MOVE is taken again
+    PICK = 6  # pick the part job_part standing at the pick station: down to it, close the gripper, confirm, up
+    PLACE = 7  # place the part the gripper holds at one of the job_count candidates (tool points): the service chooses
 
 
 class JobState(IntEnum):
@@ -143,6 +145,8 @@ class JobReason(IntEnum):
     NO_PARTS_DATA = 17  # a cell with a conveyor: the PLC's parts block has not been read yet
     PARTS_DATA_STALE = 18  # ... it has stopped changing
     LATE_AGAINST_PARTS = 19  # the monitor slowed the arm past the timing its trajectory was verified for against parts
+    GRASP_NOT_CONFIRMED = 20  # a pick's gripper closed on nothing, or did not confirm in time
+    PART_NOT_READY = 21  # a pick of a part that is not standing at the pick station, or a place with nothing held
     OTHER = 99  # any other reason (the HTTP API's move reason names it)
 
 
@@ -220,10 +224,12 @@ JOB_TAGS: tuple[Tag, ...] = (
     Tag("job_seq", "job", 0, "uint16", "count", 1.0, "request sequence: +1 per new request (the service takes "
         "each once)"),
     Tag("job_command", "job", 1, "uint16", "enum", 1.0, "0 none, 1 move, 2 stop, 3 resume, 4 cancel, "
-        "5 acknowledge a failed job"),
+        "5 acknowledge a failed job, 6 pick job_part, 7 place at one of the candidates"),
     Tag("job_count", "job", 2, "uint16", "count", 1.0, f"candidate goals of a move, 1..{MAX_JOB_GOALS}"),
     *[tag for k in range(1, MAX_JOB_GOALS + 1)
       for tag in _xyz("job", f"job_goal{k}", 3 + 6 * (k - 1), "mm", MM, f"candidate goal {k}")],
+    Tag("job_part", "job", 3 + 6 * MAX_JOB_GOALS, "uint16", "count", 1.0, "a pick's part: its id in the parts "
+        "block"),
 )
 
 JOB_STATUS_TAGS: tuple[Tag, ...] = (

@@ -29,6 +29,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from .control import (
     Controller,
     ControlLoop,
+    HandlingRefused,
     HumanSample,
     PlannerProcess,
     PlcLink,
@@ -202,9 +203,15 @@ async def post_move(
     the move it started and starts nothing new. 409 when the cell takes its moves from the
     PLC's job table (``SPADER_MOVE_SOURCE=plc``): a running job is never superseded from here.
     """
+    c, now = loop.controller, loop.clock.now()
     try:
-        move = loop.controller.request_move(np.array(req.targets()), idempotency_key, loop.clock.now())
-    except WrongSource as exc:
+        if req.pick is not None:
+            move = c.pick(req.pick, idempotency_key, now)
+        elif req.place:
+            move = c.place(np.array(req.targets()), idempotency_key, now)
+        else:
+            move = c.request_move(np.array(req.targets()), idempotency_key, now)
+    except (WrongSource, HandlingRefused) as exc:
         raise HTTPException(409, str(exc)) from exc
     loop.react()
     return move_status(move)

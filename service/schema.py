@@ -295,9 +295,18 @@ class MoveRequest(BaseModel):
     goals: list[MoveGoal] | None = Field(default=None, min_length=2, max_length=MAX_ALTERNATIVES,
                                          description="2 to 16 alternative goals [m], any of which will do; give this "
                                                      "or goal")
+    pick: int | None = Field(default=None, ge=1, le=65535,
+                             description="pick this part (its id in the parts block) where it stands: down to its "
+                                         "top, the gripper closed and confirmed, back up; no goal with it")
+    place: bool = Field(default=False, description="place the part the gripper holds with the tool at goal, or at "
+                                                   "one of goals (the service chooses): down, the gripper opened, up")
 
     @model_validator(mode="after")
     def _one_of(self) -> MoveRequest:
+        if self.pick is not None:
+            if self.goal is not None or self.goals is not None or self.place:
+                raise ValueError("pick: a pick goes to its part: give no goal, goals or place with it")
+            return self
         if (self.goal is None) == (self.goals is None):
             raise ValueError("goal, goals: give exactly one of goal (one goal) and goals (2 to 16 alternatives)"
                              if self.goal is None else
@@ -333,6 +342,8 @@ class MoveStatus(BaseModel):
     goal_index: int
     switches: list[Switch]
     source: Literal["http", "plc"]
+    handling: str | None = Field(default=None, description="pick or place, and its phase (approach, descend, grip, "
+                                                           "retreat); null for a plain move")
     planner: str
     replans: int
     reason: str

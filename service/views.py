@@ -27,7 +27,10 @@ def move_status(move: Move) -> MoveStatus:
     """The API's view of a move."""
     return MoveStatus(id=move.id, state=move.state.value, goal=move.goal.tolist(), goals=move.goals.tolist(),
                       goal_index=move.goal_index, switches=[Switch(**vars(s)) for s in move.switches],
-                      source=move.source.value, planner=move.planner, replans=move.replans, reason=move.reason,
+                      source=move.source.value,
+                      handling=None if move.handling is None else f"{move.handling.kind.value} "
+                                                                  f"{move.handling.phase.value}",
+                      planner=move.planner, replans=move.replans, reason=move.reason,
                       created=move.created, finished=move.finished)
 
 

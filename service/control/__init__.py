@@ -7,7 +7,7 @@ off the loop), ``plc_link`` (Modbus) and ``loop`` (read, tick, write, wait).
 """
 
 from .clock import Clock, Now, SystemClock
-from .controller import Controller, Mode, TickInputs, TickOutputs, WrongSource
+from .controller import Controller, HandlingRefused, Mode, TickInputs, TickOutputs, WrongSource
 from .human import HumanSample, Presence, RejectedSample
 from .loop import ControlLoop
 from .moves import Move, MoveState, Source, Switch
@@ -15,7 +15,8 @@ from .plc_link import PlcLink
 from .replanner import PlannerProcess, PlanOutcome, Replanner, auto_planner, warm_up
 
 __all__ = [
-    "Clock", "ControlLoop", "Controller", "HumanSample", "Mode", "Move", "MoveState", "Now", "PlanOutcome",
+    "Clock", "ControlLoop", "Controller", "HandlingRefused", "HumanSample", "Mode", "Move", "MoveState", "Now",
+    "PlanOutcome",
     "PlannerProcess", "PlcLink", "Presence", "RejectedSample", "Replanner", "SystemClock", "TickInputs", "TickOutputs",
     "Source", "Switch", "WrongSource", "auto_planner", "warm_up",
 ]

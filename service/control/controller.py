@@ -22,11 +22,12 @@ from enum import Enum
 import numpy as np
 
 from gateway.blocks import Feedback, PartsBlock, SetpointBlock
-from gateway.tags import CommandMode, Status
+from gateway.tags import CommandMode, GripperCommand, GripperStatus, PartState, Status
 
 from ..core.arm_plan import ArmProblem
 from ..core.choice import blocking_distance, time_bound
 from ..core.geometry import FloatArray
+from ..core.parts import Payload
 from ..core.pipeline import PlanProblem
 from ..core.reach import ReachModel
 from ..core.separation import arm_separation
@@ -34,6 +35,7 @@ from ..settings import Settings
 from .clock import Now
 from .events import Event, EventLog
 from .follower import Pva, TrajectoryFollower
+from .handling import GRIP_TIMEOUT, Handling, Kind, Phase
 from .human import HumanEstimate, HumanSample, HumanTracker, Presence, RejectedSample, TrackerSettings
 from .latency import LatencyBudget
 from .monitor import MoveOffRule, SsmMonitor, SsmVerdict, measured_speed
@@ -61,6 +63,10 @@ class Mode(Enum):
 
 
 WIRE_MODE = {Mode.IDLE: CommandMode.HOLD, Mode.MOVING: CommandMode.RUN, Mode.STOPPED: CommandMode.PROTECTIVE_STOP}
+
+
+class HandlingRefused(RuntimeError):
+    """A pick of a part that is not standing ready, or a place with nothing held: ``part not ready: ...``."""
 
 
 class WrongSource(RuntimeError):
@@ -104,7 +110,11 @@ class Controller:
         self.policy = ReplanPolicy(s)
         self.reach = ReachModel()  # where and when the operator reaches, for the choice among goals
         self.parts = PartsTracker(s.parts_max_age) if s.parts else None  # a cell with a conveyor
-        self._anchors: dict[int, float] = {}  # id of a trajectory taken -> the time its t = 0 was verified for
+        # id of a trajectory taken -> the time its t = 0 was verified for (None: no part moved, any timing holds)
+        self._anchors: dict[int, float | None] = {}
+        self.gripper = GripperCommand.KEEP  # what the setpoint block asks of the gripper (a level, once set)
+        self.payload: Payload | None = None  # the part the tool carries (a pick confirmed, until it is placed)
+        self.payload_part: int | None = None  # ... its id
         if self.parts is not None:
             self.policy.parts = self.parts.parts
         if s.reach_model:
@@ -159,7 +169,8 @@ class Controller:
         blocking = blocking_distance(self._arm_problem(np.zeros(7), np.zeros(7)))
         return self.reach.excesses(goals, blocking, horizons, self.last_tick if self.last_tick is not None else 0.0)
 
-    def request_move(self, goals: FloatArray, key: str | None, now: Now, source: Source = Source.HTTP) -> Move:
+    def request_move(self, goals: FloatArray, key: str | None, now: Now, source: Source = Source.HTTP,
+                     handling: Handling | None = None) -> Move:
         """A move to ``goals`` [m] ((3,): one goal; (k, 3): any of them), or the one a request with its key made.
 
         ``key`` is the request's Idempotency-Key. Raises ``WrongSource`` (nothing changed) when the
@@ -173,13 +184,44 @@ class Controller:
         earlier = self.moves.by_key(key)
         if earlier is not None:
             return earlier
-        goals = np.asarray(goals, dtype=float).reshape(-1, 3)
-        move, old = self.moves.create(goals, key, now.wall, source, self._provisional(goals))
+        goals = np.asarray(goals, dtype=float).reshape(-1, 3) if handling is None else handling.hovers
+        move, old = self.moves.create(goals, key, now.wall, source, self._provisional(goals), handling)
         if old is not None:
             self.moves.finish(old, MoveState.FAILED, f"superseded by move {move.id}", now.wall)
         self.generation += 1  # a plan in flight was for the old move
         self.policy.new_move()
         return move
+
+    def pick(self, part: int, key: str | None, now: Now, source: Source = Source.HTTP) -> Move:
+        """A move that picks ``part`` (its id in the parts block), standing at the pick station or placed.
+
+        Raises ``HandlingRefused`` when the part is not known to stand there (nothing changed).
+        """
+        earlier = self.moves.by_key(key)
+        if earlier is not None:
+            return earlier
+        block = self.parts.block if self.parts is not None else None
+        record = next((r for r in (block.parts if block is not None else ()) if r.id == part), None)
+        if record is None or record.state not in (PartState.AT_PICK, PartState.PLACED) or np.any(record.velocity):
+            state = "unknown" if record is None else record.state.name.lower()
+            raise HandlingRefused(f"part not ready: part {part} is {state}, not standing at the pick station")
+        if self.payload is not None:
+            raise HandlingRefused(f"part not ready: the gripper holds a part already (to pick {part})")
+        grasp = np.asarray(record.center, float) + np.array([0.0, 0.0, float(record.size[2]) / 2])
+        return self.request_move(grasp, key, now, source, Handling(Kind.PICK, grasp[None], part))
+
+    def place(self, goals: FloatArray, key: str | None, now: Now, source: Source = Source.HTTP) -> Move:
+        """A move that places the part the gripper holds with the tool at one of ``goals`` (k, 3) [m].
+
+        Raises ``HandlingRefused`` when nothing is held (nothing changed).
+        """
+        earlier = self.moves.by_key(key)
+        if earlier is not None:
+            return earlier
+        if self.payload is None:
+            raise HandlingRefused("part not ready: the gripper holds no part to place")
+        targets = np.asarray(goals, dtype=float).reshape(-1, 3)
+        return self.request_move(targets, key, now, source, Handling(Kind.PLACE, targets, self.payload_part))
 
     def _provisional(self, goals: FloatArray) -> int:
         """The goal to show until the planner has chosen: the soonest by the time bound from the commanded point."""
@@ -234,6 +276,11 @@ class Controller:
             self.latency.publish(self.tracker.estimate.age(now.mono))
         for outcome in inputs.plans:
             self._take_plan(outcome, now)
+        if fb is not None:
+            self._grip(now, fb)
+        active = self.moves.active
+        self.policy.exempt = active.handling.exempt() if active is not None and active.handling else frozenset()
+        self.policy.payload = self.payload
         if fb is None:  # nothing is commanded before the arm's position is known
             self.moves.wait("robot state unknown: the PLC has not scanned yet" if inputs.link_up else self.link.value)
             return TickOutputs(None)
@@ -301,30 +348,128 @@ class Controller:
         elif f.finished and fb.status & Status.AT_TARGET:
             move = self.moves.active
             if move is not None and move.id == self._traj_move:
-                self.moves.finish(move, MoveState.DONE, "", now.wall)
+                if move.handling is not None and move.handling.phase is not Phase.RETREAT:
+                    self._next_phase(move, now)
+                else:
+                    self.moves.finish(move, MoveState.DONE, "", now.wall)
             self.mode, self.commanded = Mode.IDLE, (p, np.zeros(3), np.zeros(3))
             self._end_motion()
 
     def _late_against_parts(self, now: Now) -> str | None:
-        """Why the moving arm must stop for the parts: slowed past the timing its trajectory was verified for."""
+        """Why the moving arm must stop for the parts (None: it need not).
+
+        Slowed past the timing its trajectory was verified for, or a part in the way of the rest of it
+        (one that came on, moved up the queue, or left its predicted motion).
+        """
         f = self.follower
         if self.parts is None or f.traj is None:
             return None
-        anchor = self._anchors.get(id(f.traj))
-        if anchor is None:
+        if id(f.traj) not in self._anchors:
             return "no trajectory verified against the parts"
         s = self.settings
+        in_way = self._part_in_the_way(now)
+        if in_way is not None:
+            return in_way
+        anchor = self._anchors[id(f.traj)]
+        if anchor is None:
+            return None
         late = LatenessGuard(s.part_stretch, s.part_lag, anchor).late(now.mono, f.tau)
         if late is None:
             return None
         return (f"late against the parts: the arm is {late:.2f} s past the timing its trajectory was verified for "
                 f"(up to {s.part_stretch:g} tau + {s.part_lag:g} s)")
 
+    def _part_in_the_way(self, now: Now) -> str | None:
+        """Why a part is in the way of the rest of the trajectory (None: none is).
+
+        Each part as the last block has it, moving on as it predicts, against the rest of the
+        trajectory at the times the arm will be there at full speed, under half the part clearance:
+        a sampled check, the verification's back-up.
+        """
+        assert self.parts is not None
+        f = self.follower
+        if f.traj is None or f.tau >= f.traj.duration:
+            return None
+        step = 0.02  # [s] of trajectory time
+        taus = np.arange(f.tau, f.traj.duration, step)
+        points = f.traj.at_time(taus)[0]
+        exempt = self.policy.exempt
+        payload = self.payload
+        if payload is not None:
+            points = points + payload.offset
+        grow = None if payload is None else payload.half
+        limit = self.settings.part_clearance / 2  # under half the clearance planned for: it was not planned so
+        for part in self.parts.parts(now.mono):
+            if part.id in exempt:
+                continue
+            d = part.distance(points, taus - f.tau, grow)
+            if float(d.min()) < limit:
+                return (f"part {part.id} in the way: {float(d.min()):.3f} m from the rest of the trajectory "
+                        f"(under {limit:.3f} m)")
+        return None
+
+    def _next_phase(self, move: Move, now: Now) -> None:
+        """A handling move at the goal of its phase: the next phase's goals, or the gripper's turn."""
+        h = move.handling
+        assert h is not None
+        if h.phase is Phase.APPROACH:
+            h.chosen = move.goal_index  # the slot it chose (a place), or the one hover (a pick)
+        goals = h.next_goals()
+        h.history.append(h.phase.value)
+        if goals is None:  # at the gripper's point: it acts, the arm holds
+            h.gripping_since = now.mono
+            self.gripper = h.gripper
+            return
+        self.moves.next_phase(move, goals)
+        self.generation += 1
+        self.policy.new_move()
+
+    def _grip(self, now: Now, fb: Feedback) -> None:
+        """The gripper's turn in a handling move: confirmed, the retreat; not confirmed in time, the move fails."""
+        move = self.moves.active
+        h = move.handling if move is not None else None
+        if move is None or h is None or h.phase is not Phase.GRIP or h.gripping_since is None:
+            return
+        waited = now.mono - h.gripping_since
+        if h.kind is Kind.PICK:
+            if fb.gripper & GripperStatus.GRASPED and fb.gripper_part == h.part:
+                self.payload, self.payload_part = self._carried(fb), h.part
+                self._retreat(move, now)
+            elif fb.gripper & GripperStatus.EMPTY or waited > GRIP_TIMEOUT:
+                why = ("the gripper closed on nothing" if fb.gripper & GripperStatus.EMPTY
+                       else f"no confirmation within {GRIP_TIMEOUT:.1f} s")
+                self.gripper = GripperCommand.OPEN
+                self.moves.finish(move, MoveState.FAILED, f"grasp not confirmed: part {h.part}: {why}", now.wall)
+        elif not fb.gripper & GripperStatus.CLOSED:
+            self.payload, self.payload_part = None, None
+            self._retreat(move, now)
+        elif waited > GRIP_TIMEOUT:
+            self.moves.finish(move, MoveState.FAILED, f"release not confirmed within {GRIP_TIMEOUT:.1f} s", now.wall)
+
+    def _retreat(self, move: Move, now: Now) -> None:
+        h = move.handling
+        assert h is not None
+        self.moves.next_phase(move, h.retreat())
+        h.history.append(h.phase.value)
+        self.generation += 1
+        self.policy.new_move()
+
+    def _carried(self, fb: Feedback) -> Payload:
+        """The part the gripper holds as the planner's payload: its box, its centre from the tool point."""
+        block = self.parts.block if self.parts is not None else None
+        held = next((r for r in (block.parts if block is not None else ()) if r.id == fb.gripper_part), None)
+        if held is None or held.state is not PartState.CARRIED:
+            size = held.size if held is not None else np.full(3, 0.05)
+            return Payload(np.asarray(size, float), np.array([0.0, 0.0, -float(size[2]) / 2]))
+        return Payload(np.asarray(held.size, float), np.asarray(held.center, float) - fb.tool)
+
     def _start(self, now: Now, human_problem: str | None) -> PlanJob | None:
         """A plan from rest for the active move, or None with the move waiting for the reason named."""
         move = self.moves.active
         if move is None or (self.mode is Mode.STOPPED and not self.stops.on_the_wire):
             return None
+        if move.handling is not None and move.handling.phase is Phase.GRIP:
+            return None  # the gripper's turn: the arm holds
         why = ("operator stop: the arm holds until POST /v1/resume" if self.stops.operator_hold
                else self.link.value if self.link is not Link.UP else human_problem) or self._move_off(None)
         if why is not None:
@@ -376,7 +521,8 @@ class Controller:
             if ctx.parts_at is not None:  # what the parts were verified for: the guard's anchor
                 if self.follower.traj is not None:
                     self._anchors = {k: v for k, v in self._anchors.items() if k == id(self.follower.traj)}
-                self._anchors[id(traj)] = ctx.parts_at
+                moving = any(np.any(p.velocity) for p in outcome.job.problem.parts)
+                self._anchors[id(traj)] = ctx.parts_at if moving else None
             if d.index is not None:  # a choice among the move's goals: a change of a committed move's is a switch
                 switch = move.choose(d.index, d.switch or "chosen again", now.wall)
                 if switch is not None:
@@ -415,11 +561,12 @@ class Controller:
 
     def _setpoint(self) -> SetpointBlock:
         assert self.commanded is not None and self.verdict is not None
-        return setpoint_block(self.mode, self.commanded, self.follower, self.verdict, self.robot.feedback)
+        return setpoint_block(self.mode, self.commanded, self.follower, self.verdict, self.robot.feedback,
+                              self.gripper)
 
 
 def setpoint_block(mode: Mode, commanded: Pva, follower: TrajectoryFollower, verdict: SsmVerdict,
-                   feedback: Feedback | None) -> SetpointBlock:
+                   feedback: Feedback | None, gripper: GripperCommand = GripperCommand.KEEP) -> SetpointBlock:
     """The block on the wire: mode, the commanded tool point, override, separation, S_p, and the posture."""
     p, v, a = commanded
     moving = mode is Mode.MOVING
@@ -427,4 +574,4 @@ def setpoint_block(mode: Mode, commanded: Pva, follower: TrajectoryFollower, ver
     # The posture the PLC's IK holds: the planned one while moving (zeros without one: it keeps its own).
     posture = follower.posture() if moving else (feedback.joints if feedback is not None else None)
     return SetpointBlock(WIRE_MODE[mode], p, v, a, override, verdict.separation.distance, verdict.s_p.total,
-                         posture if posture is not None else np.zeros(7))
+                         posture if posture is not None else np.zeros(7), gripper=gripper)

@@ -29,7 +29,7 @@ from gateway.tags import MAX_JOB_GOALS, JobCommand, JobReason, JobState, MoveSou
 from ..core.arm import reach_shortfall
 from ..core.grid import DEFAULT_GRID
 from .clock import Now
-from .controller import Controller, WrongSource
+from .controller import Controller, HandlingRefused, WrongSource
 from .moves import MoveState, Source
 
 log = logging.getLogger("spader.jobs")
@@ -53,7 +53,9 @@ REASON_PATTERNS: tuple[tuple[str, JobReason], ...] = (
     (r"superseded", JobReason.SUPERSEDED),
     (r"no parts data", JobReason.NO_PARTS_DATA),
     (r"parts data stale", JobReason.PARTS_DATA_STALE),
-    (r"late against the parts", JobReason.LATE_AGAINST_PARTS),
+    (r"late against the parts|part \d+ in the way", JobReason.LATE_AGAINST_PARTS),
+    (r"grasp not confirmed|release not confirmed", JobReason.GRASP_NOT_CONFIRMED),
+    (r"part not ready", JobReason.PART_NOT_READY),
 )
 _COMPILED = tuple((re.compile(p), code) for p, code in REASON_PATTERNS)
 NO_ACK_NEEDED = (JobReason.SUPERSEDED, JobReason.CANCELLED)  # ends of a job the PLC itself asked for
@@ -125,7 +127,7 @@ class JobTable:
         if command is JobCommand.ACKNOWLEDGE:
             self.unacknowledged = False
             return None
-        if command not in (JobCommand.MOVE, JobCommand.CANCEL):
+        if command not in (JobCommand.MOVE, JobCommand.CANCEL, JobCommand.PICK, JobCommand.PLACE):
             log.warning("job %d: job_command %d is not a command", request.seq, request.command)
             return JobReason.INVALID_REQUEST
         if self.source is not MoveSource.PLC:
@@ -137,6 +139,16 @@ class JobTable:
             return None
         if self.unacknowledged:
             return JobReason.NOT_ACKNOWLEDGED
+        if command is JobCommand.PICK:
+            try:
+                move = c.pick(request.part, f"plc:{request.seq}", now, Source.PLC)
+            except HandlingRefused as exc:
+                log.warning("job %d: %s", request.seq, exc)
+                return JobReason.PART_NOT_READY
+            except WrongSource:
+                return JobReason.WRONG_SOURCE
+            self.move_id = move.id
+            return None
         if not 1 <= request.count <= MAX_JOB_GOALS:
             log.warning("job %d: job_count %d is not 1..%d", request.seq, request.count, MAX_JOB_GOALS)
             return JobReason.INVALID_REQUEST
@@ -146,7 +158,13 @@ class JobTable:
                 log.warning("job %d: job_goal%d %s", request.seq, k, problem)
                 return JobReason.INVALID_REQUEST
         try:
-            move = c.request_move(request.goals, f"plc:{request.seq}", now, Source.PLC)
+            if command is JobCommand.PLACE:
+                move = c.place(request.goals, f"plc:{request.seq}", now, Source.PLC)
+            else:
+                move = c.request_move(request.goals, f"plc:{request.seq}", now, Source.PLC)
+        except HandlingRefused as exc:
+            log.warning("job %d: %s", request.seq, exc)
+            return JobReason.PART_NOT_READY
         except WrongSource:
             return JobReason.WRONG_SOURCE
         self.move_id = move.id

@@ -15,6 +15,7 @@ from enum import Enum
 import numpy as np
 
 from ..core.geometry import FloatArray
+from .handling import Handling
 
 MOVES_KEPT = 10000  # the oldest finished moves are forgotten beyond this many [-]
 
@@ -68,6 +69,7 @@ class Move:
     finished: float | None = None
     committed: bool = False  # the arm has set off towards the choice: a change of goal from now on is a switch
     switches: list[Switch] = field(default_factory=list)
+    handling: Handling | None = None  # a pick or a place: what it does at its goal, and its phase
 
     @property
     def goal(self) -> FloatArray:
@@ -107,9 +109,10 @@ class MoveRegistry:
         return self._moves.get(self._keys[key]) if key is not None and key in self._keys else None
 
     def create(self, goals: FloatArray, key: str | None, wall: float, source: Source = Source.HTTP,
-               first: int = 0) -> tuple[Move, Move | None]:
+               first: int = 0, handling: Handling | None = None) -> tuple[Move, Move | None]:
         """A new active move to one of ``goals`` (k, 3) [m] (``first`` chosen for now), and the one it supersedes."""
-        move = Move(next(self._ids), np.asarray(goals, dtype=float).reshape(-1, 3), wall, source, int(first))
+        move = Move(next(self._ids), np.asarray(goals, dtype=float).reshape(-1, 3), wall, source, int(first),
+                    handling=handling)
         old = self.active
         self._moves[move.id] = move
         if key is not None:
@@ -140,6 +143,12 @@ class MoveRegistry:
         if not first:
             move.replans += 1
         return first
+
+    @staticmethod
+    def next_phase(move: Move, goals: FloatArray) -> None:
+        """A handling move's next phase: its goals now ``goals`` (k, 3) [m], planned afresh."""
+        move.goals = np.asarray(goals, dtype=float).reshape(-1, 3)
+        move.goal_index, move.state, move.committed = 0, MoveState.PLANNING, False
 
     def finish(self, move: Move, state: MoveState, reason: str, wall: float) -> None:
         """End ``move`` as DONE or FAILED."""

@@ -27,7 +27,7 @@ from ..core.arm_plan import ArmProblem
 from ..core.choice import STOPS_AT_ONCE, SWITCH_GAIN, MoveOff, blocking, initial_direction, time_bound
 from ..core.envelope import Envelope
 from ..core.geometry import FloatArray
-from ..core.parts import Part
+from ..core.parts import Part, Payload
 from ..core.pipeline import PlanProblem
 from ..core.trajectory import Trajectory
 from ..settings import Settings
@@ -96,6 +96,8 @@ class ReplanPolicy:
         self.penalties: Callable[[FloatArray, FloatArray], FloatArray | None] | None = None
         # the parts as they will be at a monotonic time [s] (a cell with a conveyor: the controller's PartsTracker)
         self.parts: Callable[[float], tuple[Part, ...]] | None = None
+        self.exempt: frozenset[int] = frozenset()  # parts exempt from their clearance now (a pick's way down)
+        self.payload: Payload | None = None  # the part the tool carries
 
     def _problem(self, start: FloatArray, goal: FloatArray, est: HumanEstimate, margin: float = 0.0,
                  v: FloatArray | None = None, a: FloatArray | None = None, at: float | None = None) -> PlanProblem:
@@ -110,13 +112,14 @@ class ReplanPolicy:
             near = float(envelope.distance(start)) - START_SLACK
             if s.stop_distance <= near < clearance:
                 clearance = near
-        parts = self.parts(at) if self.parts is not None and at is not None else ()
+        parts = tuple(p for p in (self.parts(at) if self.parts is not None and at is not None else ())
+                      if p.id not in self.exempt)
         return PlanProblem(start=start, goal=goal, envelope=envelope,
                            clearance=clearance,
                            start_velocity=np.zeros(3) if v is None else v,
                            start_acceleration=np.zeros(3) if a is None else a,
                            parts=parts, part_clearance=s.part_clearance, part_stretch=s.part_stretch,
-                           part_lag=s.part_lag)
+                           part_lag=s.part_lag, payload=self.payload)
 
     def _job(self, ctx: PlanContext, problem: PlanProblem, arm: ArmFactory | None, seed: FloatArray | None,
              posture: FloatArray | None, move: Move | None = None, move_off: MoveOff | None = None) -> PlanJob:

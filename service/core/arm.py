@@ -21,6 +21,7 @@ Pure functions, SI units.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -245,19 +246,47 @@ def _certify(traj: Trajectory, tau: FloatArray, q: FloatArray, sep: FloatArray, 
     return worst
 
 
-def obstacle_bound(path: ArmPath, traj: Trajectory, obstacles: Envelope, clearance: float) -> float:
-    """The least distance [m] of the moving links along ``path`` (of ``traj``) to static ``obstacles``.
+def obstacle_bound(path: ArmPath, traj: Trajectory, obstacles: Callable[[float, float], Envelope],
+                   clearance: float) -> float:
+    """The least distance [m] of the moving links along ``path`` (of ``traj``) to obstacles that move.
 
-    Certified between the samples as the separation from the person is; ``obstacles``: the parts'
-    tracks (``core.parts.swept_envelope``). Decided against ``clearance`` [m]: a sample under it
-    answers at once.
+    ``obstacles(t0, t1)``: capsules holding every place the obstacles may be while the arm is between
+    trajectory times ``t0`` and ``t1`` [s] (for parts on a belt, each part's track over that window,
+    stretched as the monitor may stretch it: ``core.parts.swept_envelope``). Between two samples the
+    obstacles are then a static set, and the link separation is bounded as the person's is
+    (``_certify``: the joints' motion times each joint's reach); intervals that do not decide are
+    halved, each half with its own, smaller set. Decided against ``clearance`` [m]: a sample under
+    it answers at once.
     """
-    if obstacles.is_empty:
-        return float("inf")
-    sep, _, _ = _separations(path.q, obstacles)
-    if float(np.min(sep)) < clearance:
-        return float(np.min(sep))
-    return min(float(np.min(sep)), _certify(traj, path.tau, path.q, sep, path.schedule, obstacles, clearance))
+    worst = float("inf")
+    reach = _reach(path.q)
+    pending = [(float(path.tau[i]), float(path.tau[i + 1]), path.q[i], path.q[i + 1], reach[i], reach[i + 1])
+               for i in range(len(path.tau) - 1)]
+    for depth in range(MAX_HALVINGS + 1):
+        undecided = []
+        for t0, t1, q0, q1, r0, r1 in pending:
+            env = obstacles(t0, t1)
+            if env.is_empty:
+                continue
+            s, _, _ = _separations(np.stack([q0, q1]), env)
+            worst = min(worst, float(np.min(s)))
+            if worst < clearance:
+                return worst  # a sample itself is too close
+            low = 0.5 * (s[0] + s[1] - float(np.sum(np.abs(q1 - q0) * np.maximum(r0, r1))))
+            if low < clearance:
+                undecided.append((t0, t1, q0, q1, r0, r1))
+        if not undecided:
+            return worst
+        if depth == MAX_HALVINGS:
+            return min(worst, low)
+        tm = np.array([0.5 * (u[0] + u[1]) for u in undecided])
+        pm, _, _ = traj.at_time(tm)
+        qm = ik.solve_many(pm, np.stack([u[2] for u in undecided]), path.schedule.at(tm))[0]
+        rm = _reach(qm)
+        pending = []
+        for k, (t0, t1, q0, q1, r0, r1) in enumerate(undecided):
+            pending += [(t0, float(tm[k]), q0, qm[k], r0, rm[k]), (float(tm[k]), t1, qm[k], q1, rm[k], r1)]
+    return worst
 
 
 @dataclass(frozen=True)

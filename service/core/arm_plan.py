@@ -78,9 +78,9 @@ class ArmProblem:
     # included (None: from the planner's start). ``time.perf_counter`` is CLOCK_MONOTONIC on Linux, one
     # clock for the service and its planner process.
     sent: float | None = None
-    # Parts with known motion (``core.parts``), from the trajectory's t = 0: every link keeps ``part_clearance`` from
-    # each part's track over the whole window the monitor may stretch the move to (stretch T + lag): a static,
-    # conservative set, certified between the samples like the person (the tool itself is verified in space-time).
+    # Parts with known motion (``core.parts``), from the trajectory's t = 0: between two samples of the arm at
+    # trajectory times t0 and t1, every link keeps ``part_clearance`` from each part's track over [t0, stretch t1 +
+    # lag] (the monitor may make the arm that late), certified as for the person (the tool is verified in space-time).
     parts: tuple[Part, ...] = ()
     part_clearance: float = DEFAULT_PART_CLEARANCE  # [m]
     part_stretch: float = 1.0  # [-]
@@ -303,8 +303,7 @@ def certify_best(j: Judgement, arm: ArmProblem) -> ArmPlan:
             rejected.append(replace(cand, link_bound=path.bound, verdict=f"links too close ({path.bound:.3f} m)"))
             continue
         if arm.parts:
-            tracks = swept_envelope(arm.parts, arm.part_stretch * result.trajectory.duration + arm.part_lag)
-            to_parts = obstacle_bound(path, result.trajectory, tracks, arm.part_clearance)
+            to_parts = obstacle_bound(path, result.trajectory, part_tracks(arm), arm.part_clearance)
             if to_parts < arm.part_clearance:
                 rejected.append(replace(cand, link_bound=path.bound,
                                         verdict=f"links too close to a part's track ({to_parts:.3f} m)"))
@@ -316,6 +315,14 @@ def certify_best(j: Judgement, arm: ArmProblem) -> ArmPlan:
         return ArmPlan(first if first is not None and not first.ok else _failed(first), None, None,
                        tuple(rejected))
     return ArmPlan(best[1], best[2], best[3], tuple(ranked + rejected))
+
+
+def part_tracks(arm: ArmProblem) -> Callable[[float, float], Envelope]:
+    """Where ``arm``'s parts may be while the arm is between trajectory times t0 and t1 [s] (its stretched window)."""
+    def tracks(t0: float, t1: float) -> Envelope:
+        return swept_envelope(arm.parts, arm.part_stretch * t1 + arm.part_lag, since=t0)
+
+    return tracks
 
 
 def _failed(result: PlanResult | None) -> PlanResult:

@@ -92,9 +92,9 @@ class Part:
         half = self.half if grow is None else self.half + grow
         return box_distance(np.asarray(points, float) - self.center_at(t), half)
 
-    def swept(self, until: float, grow: float = 0.0) -> Envelope:
-        """A capsule holding it from t = 0 to ``until`` [s]: its centre's track, its circumradius + ``grow`` [m]."""
-        a = self.center_at(0.0)
+    def swept(self, until: float, grow: float = 0.0, since: float = 0.0) -> Envelope:
+        """A capsule holding it from ``since`` to ``until`` [s]: its centre's track, its circumradius + ``grow`` [m]."""
+        a = self.center_at(since)
         b = self.center_at(until)
         r = float(np.linalg.norm(self.half)) + grow
         return Envelope(a[None], b[None], np.array([r]), (f"part {self.id}",))
@@ -274,10 +274,13 @@ def screen_parts(traj: Trajectory, parts: Sequence[Part], times: FloatArray, pay
     return min(d, key=lambda x: x[0])
 
 
-def swept_envelope(parts: Sequence[Part], until: float, grow: float = 0.0) -> Envelope:
-    """Capsules holding every part from t = 0 to ``until`` [s], grown by ``grow`` [m]: for the lattice search."""
+def swept_envelope(parts: Sequence[Part], until: float, grow: float = 0.0, since: float = 0.0) -> Envelope:
+    """Capsules holding every part from ``since`` to ``until`` [s], grown by ``grow`` [m].
+
+    For the lattice search (the whole move), and for the links between two samples of the arm.
+    """
     if not parts:
         return Envelope.empty()
-    caps = [p.swept(until, grow) for p in parts]
+    caps = [p.swept(until, grow, since) for p in parts]
     return Envelope(np.concatenate([c.a for c in caps]), np.concatenate([c.b for c in caps]),
                     np.concatenate([c.radius for c in caps]), tuple(n for c in caps for n in c.names))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from gateway.blocks import Feedback, PartRecord, PartsBlock, SetpointBlock
-from gateway.tags import CommandMode, Status
+from gateway.tags import CommandMode, GripperCommand, GripperStatus, PartState, Status
 from service.control import Controller, HumanSample, Now, TickInputs, TickOutputs
 from service.control.replanner import PlanJob, PlanOutcome, auto_planner
 from service.core import ik
@@ -63,6 +63,10 @@ class Cell:
         self.parts: list[PartRecord] | None = None  # a conveyor's parts the fake PLC publishes (None: no block)
         self.parts_seq = 0
         self.publishing = True  # False: the PLC's parts block stops changing (stale)
+        self.gripper = GripperStatus(0)  # the fake PLC's gripper, and the part it holds (id, centre less the tool)
+        self.held: tuple[int, np.ndarray] | None = None
+        self.grasp_works = True  # False: the gripper closes on nothing whatever is there
+        self.gripper_applied = GripperCommand.OPEN
 
     def now(self) -> Now:
         return self.clock.now()
@@ -70,7 +74,8 @@ class Cell:
     def tick(self, plans: tuple[PlanOutcome, ...] = (), dt: float = 0.01) -> TickOutputs:
         self.clock.advance(dt)
         self.scan += 1
-        fb = Feedback(self.scan, self.status, 0, 0, self.tool.copy(), joints_at(self.tool))
+        fb = Feedback(self.scan, self.status, 0, 0, self.tool.copy(), joints_at(self.tool), self.gripper,
+                      self.held[0] if self.held is not None else 0)
         out = self.c.tick(self.now(), TickInputs(fb if self.link else None, self.link, plans=plans,
                                                  parts=self._parts_block(dt)))
         if out.setpoint is not None:
@@ -98,13 +103,37 @@ class Cell:
             self.parts = moved
         return PartsBlock(self.parts_seq, parts=tuple(self.parts))
 
+    def _grip(self, sp: SetpointBlock) -> None:
+        """The fake PLC's gripper: close grasps a standing part by its top at the tool, open places the one held."""
+        if sp.gripper is GripperCommand.KEEP or sp.gripper is self.gripper_applied or self.parts is None:
+            return
+        self.gripper_applied = sp.gripper
+        if sp.gripper is GripperCommand.CLOSE:
+            for k, r in enumerate(self.parts):
+                top = r.center + np.array([0.0, 0.0, r.size[2] / 2])
+                if self.grasp_works and r.state is PartState.AT_PICK and np.linalg.norm(self.tool - top) <= 0.01:
+                    self.held = (r.id, r.center - self.tool)
+                    self.parts[k] = PartRecord(r.id, PartState.CARRIED, r.center.copy(), r.size)
+                    self.gripper = GripperStatus.CLOSED | GripperStatus.GRASPED
+                    return
+            self.gripper = GripperStatus.CLOSED | GripperStatus.EMPTY
+        else:
+            if self.held is not None:
+                self.parts = [PartRecord(r.id, PartState.PLACED, r.center, r.size) if r.id == self.held[0] else r
+                              for r in self.parts]
+            self.held, self.gripper = None, GripperStatus(0)
+
     def _scan(self, sp: SetpointBlock) -> None:
+        self._grip(sp)
         status = Status(0)
         if sp.mode == CommandMode.PROTECTIVE_STOP:
             status |= Status.PROTECTIVE_STOP
         elif sp.mode == CommandMode.RUN:
             status |= Status.RUNNING
             self.tool = sp.position.copy()
+            if self.held is not None and self.parts is not None:  # the part held goes with the tool
+                self.parts = [PartRecord(r.id, r.state, self.tool + self.held[1], r.size) if r.id == self.held[0]
+                              else r for r in self.parts]
         if np.allclose(self.tool, sp.position, atol=2e-3):
             status |= Status.AT_TARGET
         self.status = status

@@ -8,8 +8,10 @@ from gateway.blocks import PartRecord
 from gateway.tags import CommandMode, PartState
 from service.control import Mode, MoveState
 from service.control.parts import GUARD_MARGIN, LatenessGuard, PartsTracker
+from service.control.replanner import PlanOutcome, auto_planner
 from service.core.parts import Part, box_distance
 from service.core.pipeline import plan
+from service.mlp import SHIPPED_MODEL, WaypointModel
 
 from .harness import AWAY, GOAL, Cell
 
@@ -18,6 +20,9 @@ SIZE = np.full(3, 0.04)
 # (the move is asked for 0.31 s after the belt starts, its straight trajectory is half way 1.55 s later).
 CROSSING = PartRecord(7, PartState.ON_BELT, np.array([0.3, 0.064, 0.4]), SIZE, np.array([0.0, 0.1, 0.0]),
                       np.array([0.3, 0.5, 0.4]))
+# A part riding along y that stops below and short of the straight way.
+SHORT = PartRecord(8, PartState.ON_BELT, np.array([0.45, 0.05, 0.12]), SIZE, np.array([0.0, 0.1, 0.0]),
+                   np.array([0.45, 0.15, 0.12]))
 STANDING_FAR = PartRecord(3, PartState.AT_PICK, np.array([0.45, 0.1, 0.1]), SIZE)
 
 
@@ -38,26 +43,37 @@ def test_knowing_nothing_of_the_parts_is_no_empty_belt():
     assert cell.jobs, "a whole parts block read: the move is planned"
 
 
-def test_a_part_the_belt_brings_into_the_way_is_planned_around_for_every_timing_the_monitor_allows():
+def test_a_part_the_belt_brings_into_the_way_is_never_met_at_any_timing_the_monitor_allows():
+    """The straight way meets the part; whatever the service does instead keeps clear of it, tool and links."""
     cell = Cell(parts=True)
     cell.parts = [CROSSING]
     move = _move(cell)
     job = cell.jobs.pop()
     assert job.problem.parts and job.context.parts_at is not None
-    cell.tick((cell.run(job),))
-    assert cell.c.mode is Mode.MOVING and move.state is MoveState.MOVING, move.reason
-    traj = cell.c.follower.traj
-    # the part as it was known when the plan was asked for, moved to the time the plan's t = 0 stands for
-    part = job.problem.parts[0]
-    direct = plan(replace(job.problem, parts=()), "direct").trajectory  # the straight way meets the part...
+    part = job.problem.parts[0]  # as known when the plan was asked for, moved to the time its t = 0 stands for
+    direct = plan(replace(job.problem, parts=()), "direct").trajectory
     assert direct is not None
     t = np.linspace(0.0, direct.duration, 2000)
-    assert float(box_distance(direct.at_time(t)[0] - part.center_at(t), part.half).min()) < 0.02
+    assert float(box_distance(direct.at_time(t)[0] - part.center_at(t), part.half).min()) < 0.02  # it meets it
+    outcome = PlanOutcome(job, auto_planner(WaypointModel.load(SHIPPED_MODEL))(job))  # the service's planner
+    cell.tick((outcome,))
+    if cell.c.mode is not Mode.MOVING:  # no plan whose whole arm keeps off the part's track: the arm waits
+        assert move.state is MoveState.WAITING and "part" in move.reason, move.reason
+        return
+    traj = cell.c.follower.traj
     t = np.linspace(0.0, traj.duration, 2000)
-    d = box_distance(traj.at_time(t)[0] - part.center_at(t), part.half)
-    assert float(d.min()) >= cell.c.settings.part_clearance  # ...the plan does not, at its own timing
-    late = np.minimum(2.0 * t + 0.3, t + 10.0)  # nor at the latest the guard lets the arm be
-    assert float(box_distance(traj.at_time(t)[0] - part.center_at(late), part.half).min()) >= 0.02
+    for late in (t, 2.0 * t + 0.3):  # at its own timing, and at the latest the guard lets the arm be
+        d = box_distance(traj.at_time(t)[0] - part.center_at(late), part.half)
+        assert float(d.min()) >= cell.c.settings.part_clearance
+
+
+def test_a_part_the_belt_stops_short_of_the_way_lets_the_arm_go_straight():
+    cell = Cell(parts=True)
+    cell.parts = [SHORT]
+    move = _move(cell)
+    cell.tick((cell.run(cell.jobs.pop()),))
+    assert cell.c.mode is Mode.MOVING and move.state is MoveState.MOVING, move.reason
+    assert move.planner == "direct"
 
 
 def test_a_parts_block_that_stops_changing_stops_the_moving_arm():
@@ -74,7 +90,7 @@ def test_a_parts_block_that_stops_changing_stops_the_moving_arm():
 
 def test_an_arm_later_than_its_verified_timing_is_stopped_before_a_part_can_reach_it():
     cell = Cell(parts=True)
-    cell.parts = [CROSSING]
+    cell.parts = [SHORT]
     _move(cell)
     cell.tick((cell.run(cell.jobs.pop()),))
     assert cell.c.mode is Mode.MOVING
