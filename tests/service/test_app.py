@@ -222,3 +222,17 @@ def test_a_service_asked_for_realtime_runs_its_loop_at_it_the_planner_below_and_
         (planner,) = [p for p in children_of(proc.pid)
                       if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
         assert str(scheduling.describe(planner)) == "SCHED_FIFO 19"
+
+
+def test_a_pick_or_a_place_over_http_is_validated_and_refused_with_409_when_not_ready(server):
+    with _client(server) as c:
+        for body, named in (({"pick": 3, "goal": [0.3, 0.3, 0.3]}, "pick"), ({"pick": 0}, "pick"),
+                            ({"pick": 3, "place": True}, "pick"), ({"place": True}, "goal, goals")):
+            bad = c.post("/v1/moves", json=body)
+            assert bad.status_code == 422 and named in bad.json()["error"], (body, bad.text)
+        # a cell without a conveyor knows no part; nothing is held to place: 409 naming why, nothing starts
+        r = c.post("/v1/moves", json={"pick": 3})
+        assert r.status_code == 409 and "part not ready: part 3 is unknown" in r.json()["error"], r.text
+        r = c.post("/v1/moves", json={"place": True, "goal": [0.3, 0.3, 0.3]})
+        assert r.status_code == 409 and "holds no part" in r.json()["error"], r.text
+        assert c.get("/v1/cell").json()["move"] is None

@@ -133,3 +133,32 @@ def test_a_stop_job_holds_the_arm_until_resumed_and_the_status_says_why():
 ])
 def test_every_reason_the_controller_gives_has_its_code(reason, code):
     assert reason_code(reason) is code
+
+
+def test_a_pick_and_a_place_from_the_job_table_and_their_refusals():
+    from gateway.blocks import PartRecord
+    from gateway.tags import PartState
+
+    cell, table = _table(parts=True)
+    part = PartRecord(5, PartState.AT_PICK, np.array([0.4, 0.2, 0.1]), np.full(3, 0.04))
+    cell.parts = [part, PartRecord(6, PartState.ON_BELT, np.array([0.1, 0.2, 0.1]), np.full(3, 0.04),
+                                   np.array([0.1, 0.0, 0.0]), np.array([0.24, 0.2, 0.1]))]
+    cell.ticks(30, human=AWAY)
+    table.take(JobRequest(42, int(JobCommand.PLACE), GOALS[:1], 1), cell.now())  # nothing held yet
+    assert table.status().state is JobState.FAILED and table.status().reason is JobReason.PART_NOT_READY
+    table.take(JobRequest(43, int(JobCommand.ACKNOWLEDGE)), cell.now())
+    table.take(JobRequest(44, int(JobCommand.PICK), part=6), cell.now())  # still riding
+    assert table.status().reason is JobReason.PART_NOT_READY
+    table.take(JobRequest(45, int(JobCommand.ACKNOWLEDGE)), cell.now())
+    assert table.take(JobRequest(46, int(JobCommand.PICK), part=5), cell.now())
+    move = cell.c.moves.active
+    assert move is not None and move.handling is not None and move.handling.part == 5
+    for _ in range(30):
+        cell.serve(100, human=AWAY)
+        if move.state.finished:
+            break
+    assert move.state is MoveState.DONE, move.reason
+    assert table.status().state is JobState.DONE and cell.c.payload is not None
+    table.take(JobRequest(47, int(JobCommand.PLACE), np.array([[0.15, 0.15, 0.25], [0.25, 0.12, 0.3]]), 2), cell.now())
+    place = cell.c.moves.active
+    assert place is not None and place.handling is not None and place.alternatives
