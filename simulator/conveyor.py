@@ -14,6 +14,10 @@ What the PLC publishes of each part (``Conveyor.parts``) is what the service pla
 centre now, its velocity and where it will stop (``stops_at``), in the planning contract's terms
 (``service.core.parts.Part``). Pure, SI units, time on the PLC's clock [s].
 
+The pick station has an escapement, as a real one does: once its part is taken, the next stays where
+it stands until the arm's tool has left the station (``clear_of``, ``STATION_CLEAR`` from it), so
+that no part rides in under an arm that is still there.
+
 The gripper takes a part from the pick station (``grasp``: the tool point within ``GRASP_TOLERANCE``
 of its grasp point, the centre of its top face) and puts it down where the tool is (``release``):
 a placed part stands there, an obstacle, until it is taken away ``placed_kept`` later (by the
@@ -36,6 +40,7 @@ from service.core.parts import Part
 
 Vec3 = tuple[float, float, float]
 GRASP_TOLERANCE = 0.01  # the tool point within this of a part's grasp point grasps it [m]
+STATION_CLEAR = 0.2  # the escapement lets the next part in once the tool is this far from the pick station [m]
 
 
 class BeltLayout(BaseModel):
@@ -52,6 +57,8 @@ class BeltLayout(BaseModel):
     capacity: int = Field(default=4, ge=1, le=MAX_PARTS - 4)  # parts on the belt at most (the block's others:
     # the part carried and those placed) [-]
     placed_kept: float = Field(default=10.0, gt=0.0, le=3600.0)  # a placed part stands this long, then is taken [s]
+    # Where the arm puts parts down (``spader plc --pick-place``): tool points, in the fixture or storage [m].
+    slots: tuple[Vec3, ...] = Field(default=(), max_length=8)
 
     @model_validator(mode="after")
     def _shape(self) -> BeltLayout:
@@ -108,10 +115,17 @@ class Conveyor:
     carried: tuple[int, FloatArray] | None = None  # the part in the gripper: id, its centre less the tool point [m]
     placed: list[_Placed] = field(default_factory=list)
     clock: float = 0.0  # the PLC's time [s]
+    vacant: bool = False  # the pick station's part was taken: the queue waits for the tool to leave
 
-    def step(self, dt: float, running: bool) -> None:
-        """Advance ``dt`` [s]; ``running`` False is the interlock: the belt stops, nothing comes on."""
+    def step(self, dt: float, running: bool, tool: FloatArray | None = None) -> None:
+        """Advance ``dt`` [s]; ``running`` False is the interlock: the belt stops, nothing comes on.
+
+        ``tool`` [m]: where the arm's tool is, for the escapement (None: away).
+        """
         self.clock += dt
+        if self.vacant and (tool is None or float(np.linalg.norm(np.asarray(tool, float) - np.asarray(
+                self.layout.pick, float))) >= STATION_CLEAR):
+            self.vacant = False  # the tool has left the station: the queue moves up
         self.placed = [p for p in self.placed if self.clock - p.since < self.layout.placed_kept]
         if not running:
             self.state = BeltState.INTERLOCKED if self.state is not BeltState.STOPPED else BeltState.STOPPED
@@ -122,8 +136,8 @@ class Conveyor:
         for k, part in enumerate(self.riding):
             stop = self._stop(k)
             part.s = min(part.s + travel, stop) if part.s < stop else stop
-            part.state = PartState.ON_BELT if part.s < stop - 1e-9 else (PartState.AT_PICK if k == 0
-                                                                          else PartState.QUEUED)
+            standing = PartState.AT_PICK if k == 0 and not self.vacant else PartState.QUEUED
+            part.state = PartState.ON_BELT if part.s < stop - 1e-9 else standing
         self.since_part += dt
         room = not self.riding or self.riding[-1].s >= self.layout.spacing - 1e-9
         if self.since_part >= self.layout.period and room and len(self.riding) < self.layout.capacity:
@@ -132,14 +146,15 @@ class Conveyor:
             self.since_part = 0.0
 
     def _stop(self, k: int) -> float:
-        """Where the ``k``-th part from the front stops [m along the belt]."""
-        return max(0.0, self.layout.length - k * self.layout.spacing)
+        """Where the ``k``-th part from the front stops [m along the belt] (one place back while the station waits)."""
+        return max(0.0, self.layout.length - (k + int(self.vacant)) * self.layout.spacing)
 
     def take(self, part_id: int) -> bool:
         """The part ``part_id`` leaves the belt (picked): True when it stood at the pick station."""
         if not self.riding or self.riding[0].id != part_id or self.riding[0].state is not PartState.AT_PICK:
             return False
         self.riding.pop(0)
+        self.vacant = True
         return True
 
     def grasp(self, tool: FloatArray) -> int | None:
@@ -152,6 +167,7 @@ class Conveyor:
             return None
         self.riding.pop(0)
         self.carried = (front.id, self.center(front.s) - np.asarray(tool, float))
+        self.vacant = True
         return front.id
 
     def release(self, tool: FloatArray) -> int | None:
@@ -164,6 +180,14 @@ class Conveyor:
         self.placed.append(_Placed(pid, np.asarray(tool, float) + offset, self.clock))
         self.carried = None
         return pid
+
+    def at_grasp(self, tool: FloatArray, within: float) -> int | None:
+        """The part at the pick station whose grasp point is within ``within`` [m] of ``tool`` [m] (None: none)."""
+        if not self.riding or self.riding[0].state is not PartState.AT_PICK:
+            return None
+        front = self.riding[0]
+        top = self.center(front.s) + np.array([0.0, 0.0, self.layout.part_size[2] / 2])
+        return front.id if float(np.linalg.norm(np.asarray(tool, float) - top)) <= within else None
 
     def center(self, s: float) -> FloatArray:
         """The point ``s`` [m] along the belt, at the parts' centre height."""

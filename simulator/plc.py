@@ -51,6 +51,7 @@ from . import start as start_file
 from . import task as task_file
 from .body import true_body
 from .operator import Operator
+from .parts_program import PickPlaceProgram
 from .plc_program import Program
 from .record import RECORD_FLUSH, SPEED_WINDOW
 from .scenarios import SCENARIOS
@@ -77,6 +78,10 @@ AT_TARGET = 0.002  # tool within this of the setpoint, at rest, is at target [m]
 MAX_CATCH_UP = 3  # a late scan advances the physics (and the arm's speed limit) by at most this many periods [-]
 START_POLL = 0.02  # until the scenario's start is written, the scan looks for it this often [s]
 DISTANCE_SLACK = 0.03  # the true separation is first sought this much beyond the last scan's (world.human_distance) [m]
+# The tool this close to the grasp point of the part at the pick station is gripping it (its last 6 cm down, the flange
+# about it): its contact is a grasp, not a collision, in the record's true distance to the parts (the service exempts
+# that part on its way down only) [m].
+GRIP_ZONE = 0.06
 
 
 class PlcSettings(BaseSettings):
@@ -102,6 +107,8 @@ class PlcSettings(BaseSettings):
     task: Path | None = None  # a task file the PLC's production program runs through the job table
     jobs_log: Path | None = None  # ... the log of its jobs (JSON Lines)
     belt: Path | None = None  # a conveyor's layout (JSON, ``simulator.conveyor.BeltLayout``) the PLC drives
+    pick_place: bool = False  # with ``belt``: the PLC's program picks each part off it and places it in a slot
+    duration: float | None = None  # how long the pick-and-place program runs [s] (None: until stopped)
     gui: bool = False
     event_loop: EventLoop = "uvloop"
 
@@ -352,9 +359,11 @@ async def run_plc(plc: Plc) -> None:
             part_distance = None
             if plc.conveyor is not None:
                 apply_gripper(plc, sp)
-                plc.conveyor.step(plc.elapsed, not interlocked(plc))
+                plc.conveyor.step(plc.elapsed, not interlocked(plc), plc.world.tool())
                 plc.world.set_parts([(p.id, p.center, p.size) for p, _ in plc.conveyor.parts(plc.world.tool())])
-                part_distance = plc.world.parts_distance(carried=carried_id(plc))
+                tool = plc.world.tool()
+                part_distance = plc.world.parts_distance(carried=carried_id(plc),
+                                                         gripping=plc.conveyor.at_grasp(tool, GRIP_ZONE))
             if scenario is not None:
                 distance = plc.world.human_distance(near=None if last_distance is None else
                                                     last_distance + DISTANCE_SLACK)
@@ -398,11 +407,19 @@ async def run_plc(plc: Plc) -> None:
             record.close()
 
 
-async def run_program(settings: PlcSettings, task: task_file.Task, stop: asyncio.Event) -> list:
-    """The PLC's production program (``simulator.plc_program``) on a connection of its own, until done or ``stop``."""
+async def run_program(settings: PlcSettings, task: task_file.Task | None, stop: asyncio.Event) -> list:
+    """The PLC's production program (``simulator.plc_program``) on a connection of its own, until done or ``stop``.
+
+    Without a task, the pick-and-place program of the belt's layout (``simulator.parts_program``).
+    """
     client = tag_client(settings.gateway_host, settings.gateway_port, settings.source_address)
     try:
-        program = Program(client, task, settings.jobs_log)
+        if task is None:
+            assert settings.belt is not None
+            program: Program = PickPlaceProgram(client, conveyor_file.load(settings.belt), settings.jobs_log,
+                                                settings.duration)
+        else:
+            program = Program(client, task, settings.jobs_log)
         return await program.run(settings.t0 if settings.t0 is not None else settings.t0_file, stop)
     finally:
         client.close()
@@ -431,10 +448,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--task", type=Path, help="run this task file's production through the job table (no HTTP)")
     p.add_argument("--jobs-log", type=Path, help="with --task: the log of its jobs, one JSON line per job")
     p.add_argument("--belt", type=Path, help="drive the conveyor of this layout file (JSON) and publish its parts")
+    p.add_argument("--pick-place", action="store_true", help="with --belt: pick each part off the belt and place it "
+                   "in the layout's slots, through the job table")
+    p.add_argument("--duration", type=float, help="with --pick-place: how long the program runs [s]")
     p.add_argument("--gui", action="store_true")
     a = p.parse_args(argv)
     over: dict = {}
-    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record", "task", "jobs_log", "belt"):
+    for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record", "task", "jobs_log", "belt",
+                "duration"):
         if getattr(a, key) is not None:
             over[key] = getattr(a, key)
     if a.start:
@@ -443,6 +464,10 @@ def main(argv: list[str] | None = None) -> int:
         over["start"] = SCENARIOS[a.scenario].start
     if a.gui:
         over["gui"] = True
+    if a.pick_place:
+        if a.belt is None or a.task is not None:
+            p.error("--pick-place: needs --belt, and no --task")
+        over["pick_place"] = True
     settings = PlcSettings(**over)
     try:
         production = task_file.load(settings.task) if settings.task is not None else None
@@ -453,7 +478,7 @@ def main(argv: list[str] | None = None) -> int:
     plc = build_plc(settings)
     loop = loop_factory(plc.settings.event_loop)()
     task = loop.create_task(run_plc(plc), name="plc-scan")
-    if production is not None:
+    if production is not None or settings.pick_place:
         run = loop.create_task(run_program(settings, production, plc.stop), name="plc-program")
         run.add_done_callback(_program_ended)
     import signal

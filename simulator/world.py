@@ -166,15 +166,17 @@ class CellWorld:
         for pid in set(self.part_bodies) - shown:
             pb.removeBody(self.part_bodies.pop(pid), physicsClientId=self.client)
 
-    def parts_distance(self, max_distance: float = 1.0, carried: int | None = None) -> float:
+    def parts_distance(self, max_distance: float = 1.0, carried: int | None = None,
+                       gripping: int | None = None) -> float:
         """True least distance [m] of the arm and the part it carries to every other part (getClosestPoints).
 
-        Up to ``max_distance``; ``carried``: the id of the part in the gripper (it touches the flange).
+        Up to ``max_distance``; ``carried``: the id of the part in the gripper (it touches the flange);
+        ``gripping``: the part the gripper is at, about to grasp it (a grasp, not a collision).
         """
         best = max_distance
         held = self.part_bodies.get(carried) if carried is not None else None
         for pid, body in self.part_bodies.items():
-            if pid == carried:
+            if pid in (carried, gripping):
                 continue
             for other in (self.arm, held):
                 if other is None:
