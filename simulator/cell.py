@@ -41,6 +41,8 @@ from service.core.trajectory import MAX_SPEED_CAP
 from . import operator as operator_file
 from . import start as start_file
 from . import task as task_file
+from .conveyor import BeltLayout
+from .conveyor import dump as dump_belt
 from .operator import Operator, Trace
 from .production import Production
 from .record import RECORD_FLUSH, arm_speed, contacts, in_motion, tool_speed, true_separation
@@ -131,6 +133,7 @@ class CellRun:
     operator_seconds: float = 20.0  # how much of a scenario's operator is written to the file [s]
     move_source: str = "http"  # who commands the task: the task runner over HTTP, or the PLC's job table ("plc")
     production: Callable[[Task], Production] = Production  # how the task runner offers the task's goals
+    belt: BeltLayout | None = None  # a conveyor: the PLC's program picks its parts and places them (move source: plc)
 
     @staticmethod
     def of(sc: Scenario, timeout: float | None = None) -> CellRun:
@@ -138,7 +141,8 @@ class CellRun:
         task = sc.task
         if timeout is not None and not sc.goals:
             task = task.model_copy(update={"move_timeout": timeout})
-        return CellRun(sc.name, sc, task, task.duration, operator_seconds=sc.duration + (10.0 if sc.goals else 0.0))
+        return CellRun(sc.name, sc, task, task.duration, operator_seconds=sc.duration + (10.0 if sc.goals else 0.0),
+                       move_source="plc" if sc.belt is not None else "http", belt=sc.belt)
 
 
 @dataclass
@@ -156,6 +160,8 @@ class MoveRecord:
     offered: list[int] = field(default_factory=list)  # the task's goals it offered (indexes)
     goal_index: int = 0  # the task's goal it ended at
     switches: int = 0  # changes of the chosen goal after the arm set off
+    kind: str = "move"  # move, pick or place
+    part: int | None = None  # a pick's or a place's part
 
 
 def _ports(ports: tuple[int, int] | None) -> tuple[int, int]:
@@ -278,10 +284,13 @@ def follow_jobs(path: Path, run: CellRun, t0: float, say: Callable[[str], None],
             if line.get("end"):
                 return seen
             rec = MoveRecord(tuple(line["goal"]), line["sent"], line["ended"], line["state"], line["reason"],  # type: ignore[arg-type]
-                             "none", 0, line["waited"], line["offered"], line["goal_index"], line["switches"])
+                             "none", 0, line["waited"], line["offered"], line["goal_index"], line["switches"],
+                             line.get("kind", "move"), line.get("part"))
             seen.append(rec)
-            say(f"job {line['seq']}: {rec.state} after {rec.ended - rec.sent:.1f} s at {_xyz(rec.goal)}, "
-                f"{len(rec.offered)} offered" + (f", {rec.switches} switches" if rec.switches else "")
+            what = f"{rec.kind} of part {rec.part}" if rec.part is not None else "job"
+            say(f"{what} {line['seq']}: {rec.state} after {rec.ended - rec.sent:.1f} s at {_xyz(rec.goal)}"
+                + (f", {len(rec.offered)} offered" if rec.offered else "")
+                + (f", {rec.switches} switches" if rec.switches else "")
                 + (f" ({rec.reason})" if rec.reason != "none" else ""))
         if procs is not None and procs["plc"].poll() is not None:
             raise RuntimeError(f"the PLC exited with status {procs['plc'].returncode} during the production")
@@ -327,7 +336,14 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
         "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
     env = {"SPADER_TOKEN": token, **run.service_env}
-    if run.move_source == "plc":  # the PLC's program runs the task through the job table; the service takes it
+    if run.belt is not None:  # the PLC drives the conveyor and picks and places its parts through the job table
+        belt_path = out / "belt.json"
+        dump_belt(run.belt, belt_path)
+        (out / JOBS_LOG).unlink(missing_ok=True)
+        commands["plc"] += ["--belt", str(belt_path), "--pick-place", "--jobs-log", str(out / JOBS_LOG),
+                            "--duration", repr(float(run.duration or run.task.duration or 60.0))]
+        env["SPADER_MOVE_SOURCE"], env["SPADER_PARTS"] = "plc", "1"
+    elif run.move_source == "plc":  # the PLC's program runs the task through the job table; the service takes it
         task_path = out / "task.json"
         task_path.write_text(task_file.dump(run.task.model_copy(update={"duration": run.duration})))
         (out / JOBS_LOG).unlink(missing_ok=True)
@@ -471,7 +487,28 @@ def summarise(run: CellRun, rows: list[dict], moves: list[MoveRecord], cell: dic
         "tick_lateness_ms": cell.get("tick_lateness_ms"),  # the service's control task, over the samples it keeps
         "scheduling": cell.get("scheduling"),  # the control loop's and the planner's, as in effect
         "service_settings": run.service_env,
+        **(parts_figures(rows, moves, span, moving) if run.belt is not None else {}),
         "events": events,
+    }
+
+
+def parts_figures(rows: list[dict], moves: list[MoveRecord], span: float, moving: np.ndarray) -> dict:
+    """Pick and place: parts placed (per minute), jobs failed, and the arm's true distance to the parts.
+
+    A scan at a part distance of 0 or less is a collision of the arm or its carried part with a part
+    (pybullet; the part the gripper is at, about to grasp it, left out: ``simulator.plc.GRIP_ZONE``).
+    """
+    d = np.array([r.get("part_distance") if r.get("part_distance") is not None else np.inf for r in rows])
+    placed = sum(1 for m in moves if m.kind == "place" and m.state == "done")
+    return {
+        "parts_placed": placed,
+        "parts_per_minute": 60.0 * placed / span if span > 0 else 0.0,
+        "picks_done": sum(1 for m in moves if m.kind == "pick" and m.state == "done"),
+        "picks_failed": sum(1 for m in moves if m.kind == "pick" and m.state != "done"),
+        "places_failed": sum(1 for m in moves if m.kind == "place" and m.state != "done"),
+        "part_collisions": int(np.sum(d <= 0.0)),
+        "least_part_distance_m": _finite(float(d.min())) if len(d) else None,
+        "least_part_distance_moving_m": _finite(float(d[moving].min())) if moving.any() else None,
     }
 
 
@@ -625,6 +662,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"spader cell: {exc}", file=sys.stderr)  # noqa: T201
         return 1
     ok = report["all_moves_done"] and report["collisions"] == 0 and report["speed_cap_held"]
+    if run.belt is not None:  # pick and place: a failed job is retried by the PLC's program, a collision is not
+        ok = report["collisions"] == 0 and report["speed_cap_held"] and report["part_collisions"] == 0 and \
+            report["parts_placed"] > 0
+        print(f"parts: {report['parts_placed']} placed ({report['parts_per_minute']:.1f} a minute), picks failed "  # noqa: T201
+              f"{report['picks_failed']}, places failed {report['places_failed']}, least distance to a part while "
+              f"moving {_m(report['least_part_distance_moving_m'])}, collisions with parts {report['part_collisions']}")
     print(  # noqa: T201 - the command's summary
         f"{report['scenario']}: {report['moves_done']} of {len(report['moves'])} moves done, goal reached "
         f"{report['goal_reached']}, replans {report['replans']}, protective stops {len(report['protective_stops'])}, "

@@ -118,7 +118,7 @@ class PickPlaceProgram(Program):
             status = await _status(self.client) or status
         chosen = (offer[status.chosen - 1] if offer and 1 <= status.chosen <= len(offer) else
                   (offer[0] if offer else -1))
-        goal = self.slots[chosen].tolist() if chosen >= 0 else []
+        goal = self.slots[chosen].tolist() if chosen >= 0 else list(self.layout.pick)  # a pick: at the station
         return JobLine(self.seq, offer or [], chosen, goal, sent, time.time(), outcome, status.reason.name.lower(),
                        status.switches, status.move_id, waited)
 

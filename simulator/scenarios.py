@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .conveyor import BeltLayout
 from .station import Station, operator_of
 from .task import Goal, Task
 
@@ -46,6 +47,7 @@ class Scenario:
     dwell: float = 0.0  # ... and the dwell at each [s]
     order: str = "fixed"  # ... in the order written, or "any"
     station: Station | None = None  # the operator's station it was drawn from, if any
+    belt: BeltLayout | None = None  # a conveyor the PLC drives, and the slots its parts are placed in (pick and place)
 
     @property
     def task(self) -> Task:
@@ -284,10 +286,36 @@ def production(seed: int = 1, side: str = "y+", duration: float = PRODUCTION_SEC
 PRODUCTION = production(name="production")
 
 
+# Production with parts (issue 35): the same operator, station and fixture; the FMS's conveyor brings parts along the
+# cell's y- edge to a pick station, faster than the arm takes them, and the arm places each in a slot of the shared
+# fixture (the operator takes it from there) or in storage at the x- edge. The pick station keeps the flange's room
+# from the queue behind it (0.16 m apart); a placed part stands until taken, 8 s later.
+_BELT = ((0.05, 0.12, 0.08), (0.45, 0.12, 0.08))  # entry and pick station: the parts' centres [m]
+_SLOTS: tuple[Vec3, ...] = ((0.22, 0.5, 0.2), (0.3, 0.5, 0.2), (0.38, 0.5, 0.2),  # on the fixture (top 0.16 m)
+                            (0.08, 0.3, 0.16), (0.08, 0.4, 0.16))  # storage
+
+
+def production_parts(seed: int = 1, side: str = "y+", duration: float = PRODUCTION_SECONDS,
+                     name: str | None = None) -> Scenario:
+    """The production operator with the conveyor and pick and place (the bench on ``side``, drawn with ``seed``)."""
+    to_cell = SIDES[side]
+    base = production(seed, side, duration)
+    belt = BeltLayout(entry=_v3(to_cell(_BELT[0])), pick=_v3(to_cell(_BELT[1])), speed=0.1, period=4.0, spacing=0.16,
+                      part_size=(0.04, 0.04, 0.04), capacity=3, placed_kept=8.0,
+                      slots=tuple(_v3(to_cell(s)) for s in _SLOTS))
+    return Scenario(name or f"production-parts-{side}-{seed}", start=base.start, goal=belt.slots[0], keys=base.keys,
+                    transitions=base.transitions, duration=duration, goals=belt.slots, move_at=1.0, order="any",
+                    station=base.station, belt=belt)
+
+
+PRODUCTION_PARTS = production_parts(name="production-parts")
+
+
 # Nobody in the cell: the tracker reports an empty cell (present: false) all along.
 EMPTY = Scenario("empty", start=(0.1, 0.1, 0.5), goal=(0.5, 0.4, 0.3), keys=((0.0, None),))
 
 SOAK_SECONDS = 660.0  # ten minutes of moves after a minute of warm-up [s]
 SOAK = random_operator("soak", seed=7, duration=SOAK_SECONDS)
 
-SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH, EMPTY, SOAK, COLLAB, PRODUCTION)}
+SCENARIOS = {s.name: s for s in (FIG17, FIG12, FIG13, FIG15, APPROACH, EMPTY, SOAK, COLLAB, PRODUCTION,
+                                  PRODUCTION_PARTS)}
