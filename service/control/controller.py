@@ -297,7 +297,9 @@ class Controller:
             self.latency.record_processing(now.mono - est.received)
         self.reaction_time = self.latency.reaction_time(est.age(now.mono))
         self.measured_speed = measured_speed(est, fb.joints) if self.settings.measured_human_speed else None
-        separation = arm_separation(fb.joints, est.body)
+        carried = None if self.payload is None else (fb.tool + self.payload.offset,
+                                                     float(np.linalg.norm(self.payload.half)))
+        separation = arm_separation(fb.joints, est.body, carried)  # the part carried is the arm's too
         v_cmd, v_plan, v_closest = self.follower.monitored_velocities(self.commanded, separation)
         self.verdict = self.monitor.evaluate(separation, v_cmd, v_plan, self.reaction_time, est.sensing_z,
                                              self.latency.interval_p99, self.measured_speed, v_closest)

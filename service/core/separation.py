@@ -9,7 +9,7 @@ Pure functions, SI units.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,9 +57,20 @@ def capsules_separation(a: FloatArray, b: FloatArray, r: FloatArray, envelope: E
     return ArmSeparation(float(gap[k, j]), int(k) + first_link, envelope.names[j], robot, human)
 
 
-def arm_separation(q: FloatArray, envelope: Envelope) -> ArmSeparation:
-    """Separation between the moving links of the arm at joints ``q`` (7,) [rad] and ``envelope``."""
+def arm_separation(q: FloatArray, envelope: Envelope, carried: tuple[FloatArray, float] | None = None
+                   ) -> ArmSeparation:
+    """Separation between the moving links of the arm at joints ``q`` (7,) [rad] and ``envelope``.
+
+    ``carried``: a part the tool carries, as the sphere (centre [m], radius [m]) that holds it: part
+    of the arm for the separation; it moves with the flange (its closest link reads as the flange's).
+    """
     if envelope.is_empty:
         return NOBODY
     a, b, r = moving_link_capsules(q)
-    return capsules_separation(a, b, r, envelope, FIRST_MOVING_LINK)
+    if carried is None:
+        return capsules_separation(a, b, r, envelope, FIRST_MOVING_LINK)
+    c = np.asarray(carried[0], float)[None]
+    sep = capsules_separation(np.vstack([a, c]), np.vstack([b, c]), np.append(r, float(carried[1])), envelope,
+                              FIRST_MOVING_LINK)
+    flange = FIRST_MOVING_LINK + len(r) - 1
+    return replace(sep, link=flange) if sep.link > flange else sep

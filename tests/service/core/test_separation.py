@@ -25,3 +25,17 @@ def test_the_fixed_base_is_not_monitored_but_every_moving_link_is():
     assert sep.link >= FIRST_MOVING_LINK and sep.distance == np.min(gaps[FIRST_MOVING_LINK:])  # ... and not counted
     bent = HOME_POSTURE + np.array([0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert abs(arm_separation(bent, env).distance - np.min(_gaps(bent, env)[FIRST_MOVING_LINK:])) < 1e-12
+
+
+def test_a_carried_part_is_part_of_the_arm_for_the_separation():
+    from service.core.envelope import build_envelope
+    from service.core.kinematics import tool_position
+
+    q = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0])
+    tool = tool_position(q)
+    env = build_envelope({"head": tuple(tool + [0.0, 0.0, -0.9]), "left_wrist": tuple(tool + [0.0, 0.0, -0.35]),
+                          "right_wrist": tuple(tool + [0.3, 0.0, -0.6])})
+    bare = arm_separation(q, env)
+    held = arm_separation(q, env, (tool + np.array([0.0, 0.0, -0.1]), 0.05))  # a part hanging below the tool
+    assert held.distance < bare.distance  # nearer the hand below it
+    assert held.link == 7  # it moves with the flange
