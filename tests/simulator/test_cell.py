@@ -112,3 +112,21 @@ def test_a_production_runs_from_the_plcs_job_table_and_mbpoll_reads_its_status(t
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["moves_done"] == 6 and report["collisions"] == 0 and report["peak_tool_speed_mps"] <= 0.25
     assert "job 6: done" in out and "-r 300 -c 7" in out  # the console shows the jobs and how to read the status
+
+
+def test_production_parts_picks_parts_off_the_belt_and_places_them_beside_the_operator(tmp_path):
+    """`spader cell --scenario production-parts`: the PLC's conveyor and pick-and-place program, the production
+    operator reaching into the fixture the parts go to; real processes."""
+    modbus = free_port()
+    out = tmp_path / "out"
+    done = subprocess.run([SPADER, "cell", "--scenario", "production-parts", "--duration", "45", "--modbus-port",
+                           str(modbus), "--http-port", str(free_port()), "--out", str(out)],
+                          capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["parts_placed"] >= 1 and report["picks_done"] >= report["parts_placed"]
+    assert report["part_collisions"] == 0 and report["collisions"] == 0  # nothing meets a part, nor the person
+    assert report["speed_cap_held"]
+    assert "pick of part" in done.stdout and "place of part" in done.stdout
+    rows = [json.loads(x) for x in (out / "plc.jsonl").read_text().splitlines() if x.strip()]
+    assert any(r.get("parts") for r in rows)  # the flight record holds the parts
