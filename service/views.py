@@ -12,7 +12,7 @@ import numpy as np
 
 from gateway.tags import Status
 
-from .control import ControlLoop, Move
+from .control import Controller, ControlLoop, Move
 from .core.grid import DEFAULT_GRID
 from .schema import MoveStatus, Switch
 
@@ -87,6 +87,28 @@ def cell_view(loop: ControlLoop, lateness_window: float | None = None) -> dict[s
         "reaction_path_us": c.latency.stages(),
         "plan_ms": c.plan_times.stats(),
         "scheduling": loop.scheduling,
+        "parts": _parts_view(c, now.mono),
+    }
+
+
+def _parts_view(c: Controller, now: float) -> dict[str, Any] | None:
+    """The conveyor's parts as the service knows them, the gripper and the part carried (None: no conveyor)."""
+    if c.parts is None:
+        return None
+    block = c.parts.block
+    return {
+        "problem": c.parts.problem(now),
+        "age": _finite(now - c.parts.changed),
+        "torn_reads": c.parts.torn,
+        "belt": None if block is None else {"state": block.belt_state.name.lower(), "position": block.belt_position,
+                                             "speed": block.belt_speed},
+        "parts": [] if block is None else [
+            {"id": r.id, "state": r.state.name.lower(), "center": np.asarray(r.center).tolist(),
+             "size": np.asarray(r.size).tolist(), "velocity": np.asarray(r.velocity).tolist(),
+             "stop": None if r.stop is None else np.asarray(r.stop).tolist()} for r in block.parts],
+        "gripper": c.gripper.name.lower(),
+        "carried": None if c.payload is None else {"part": c.payload_part, "size": c.payload.size.tolist(),
+                                                   "offset": c.payload.offset.tolist()},
     }
 
 
