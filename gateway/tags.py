@@ -8,10 +8,10 @@ from SI (wire = SI * scale) and is applied only in ``gateway.codec``.
 
 Blocks:
 
-* ``setpoint`` holding registers 0..39, written by the service only;
-* ``feedback`` holding registers 100..123, written by the PLC emulator only, and mirrored
-  by the gateway into the input registers 0..23 that every client reads;
-* ``job`` holding registers 200..250, written by the PLC only: the production's request to the
+* ``setpoint`` holding registers 0..40, written by the service only;
+* ``feedback`` holding registers 100..125, written by the PLC emulator only, and mirrored
+  by the gateway into the input registers 0..25 that every client reads;
+* ``job`` holding registers 200..251, written by the PLC only: the production's request to the
   service (a sequence, a command, a count and up to ``MAX_JOB_GOALS`` candidate goals);
 * ``job_status`` holding registers 300..306, written by the service only: its answer (the
   sequence it took, the chosen candidate, the move's state and a reason code, ``JobReason``);
@@ -81,6 +81,22 @@ class Fault(IntEnum):
     COMMANDED_STOP = 5
 
 
+class GripperCommand(IntEnum):
+    """Values of the ``gripper_command`` tag: what the service wants of the gripper."""
+
+    KEEP = 0  # no change
+    CLOSE = 1  # grasp: the PLC confirms a part in the gripper (``GripperStatus.GRASPED``) or reports none
+    OPEN = 2  # release: a part held is placed where it is
+
+
+class GripperStatus(IntFlag):
+    """Bits of the ``gripper_status`` tag written by the PLC."""
+
+    CLOSED = 1 << 0
+    GRASPED = 1 << 1  # a part is held: grasp confirmed (``gripper_part`` names it)
+    EMPTY = 1 << 2  # closed on nothing: the grasp failed
+
+
 class JobCommand(IntEnum):
     """Values of the ``job_command`` tag: what the PLC asks of the service with a new ``job_seq``."""
 
@@ -90,6 +106,8 @@ class JobCommand(IntEnum):
     RESUME = 3  # release a STOP
     CANCEL = 4  # end the running job (failed, cancelled): a moving arm stops where it is
     ACKNOWLEDGE = 5  # acknowledge a failed job: the status goes back to idle, and a new MOVE is taken again
+    PICK = 6  # pick the part job_part standing at the pick station: down to it, close the gripper, confirm, up
+    PLACE = 7  # place the part the gripper holds at one of the job_count candidates (tool points): the service chooses
 
 
 class JobState(IntEnum):
@@ -127,6 +145,8 @@ class JobReason(IntEnum):
     NO_PARTS_DATA = 17  # a cell with a conveyor: the PLC's parts block has not been read yet
     PARTS_DATA_STALE = 18  # ... it has stopped changing
     LATE_AGAINST_PARTS = 19  # the monitor slowed the arm past the timing its trajectory was verified for against parts
+    GRASP_NOT_CONFIRMED = 20  # a pick's gripper closed on nothing, or did not confirm in time
+    PART_NOT_READY = 21  # a pick of a part that is not standing at the pick station, or a place with nothing held
     OTHER = 99  # any other reason (the HTTP API's move reason names it)
 
 
@@ -181,6 +201,7 @@ SETPOINT_TAGS: tuple[Tag, ...] = (
     *[Tag(f"posture_q{j}", "setpoint", 26 + 2 * (j - 1), "float32", "deg", DEG,
           f"joint {j} of the posture the PLC's IK holds the arm's redundancy to (all 0: the present joints)")
       for j in range(1, 8)],
+    Tag("gripper_command", "setpoint", 40, "uint16", "enum", 1.0, "0 no change, 1 close (grasp), 2 open (release)"),
 )
 
 FEEDBACK_TAGS: tuple[Tag, ...] = (
@@ -192,6 +213,9 @@ FEEDBACK_TAGS: tuple[Tag, ...] = (
         "4 over speed, 5 commanded stop"),
     *_xyz("feedback", "tool", 4, "mm", MM, "actual tool position"),
     *[Tag(f"q{j}", "feedback", 10 + 2 * (j - 1), "float32", "deg", DEG, f"joint angle {j}") for j in range(1, 8)],
+    Tag("gripper_status", "feedback", 24, "uint16", "bits", 1.0, "bit 0 closed, 1 grasp confirmed (a part held), "
+        "2 closed on nothing"),
+    Tag("gripper_part", "feedback", 25, "uint16", "count", 1.0, "the id of the part held (0: none)"),
 )
 
 MAX_JOB_GOALS = 8  # candidate goals a job offers at most [-]
@@ -200,10 +224,12 @@ JOB_TAGS: tuple[Tag, ...] = (
     Tag("job_seq", "job", 0, "uint16", "count", 1.0, "request sequence: +1 per new request (the service takes "
         "each once)"),
     Tag("job_command", "job", 1, "uint16", "enum", 1.0, "0 none, 1 move, 2 stop, 3 resume, 4 cancel, "
-        "5 acknowledge a failed job"),
+        "5 acknowledge a failed job, 6 pick job_part, 7 place at one of the candidates"),
     Tag("job_count", "job", 2, "uint16", "count", 1.0, f"candidate goals of a move, 1..{MAX_JOB_GOALS}"),
     *[tag for k in range(1, MAX_JOB_GOALS + 1)
       for tag in _xyz("job", f"job_goal{k}", 3 + 6 * (k - 1), "mm", MM, f"candidate goal {k}")],
+    Tag("job_part", "job", 3 + 6 * MAX_JOB_GOALS, "uint16", "count", 1.0, "a pick's part: its id in the parts "
+        "block"),
 )
 
 JOB_STATUS_TAGS: tuple[Tag, ...] = (

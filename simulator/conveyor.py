@@ -13,6 +13,15 @@ trip, an operator stop) stops the belt; nothing moves and nothing comes on until
 What the PLC publishes of each part (``Conveyor.parts``) is what the service plans against: its
 centre now, its velocity and where it will stop (``stops_at``), in the planning contract's terms
 (``service.core.parts.Part``). Pure, SI units, time on the PLC's clock [s].
+
+The pick station has an escapement, as a real one does: once its part is taken, the next stays where
+it stands until the arm's tool has left the station (``clear_of``, ``STATION_CLEAR`` from it), so
+that no part rides in under an arm that is still there.
+
+The gripper takes a part from the pick station (``grasp``: the tool point within ``GRASP_TOLERANCE``
+of its grasp point, the centre of its top face) and puts it down where the tool is (``release``):
+a placed part stands there, an obstacle, until it is taken away ``placed_kept`` later (by the
+operator from the fixture, or into storage).
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ from service.core.geometry import FloatArray
 from service.core.parts import Part
 
 Vec3 = tuple[float, float, float]
+GRASP_TOLERANCE = 0.01  # the tool point within this of a part's grasp point grasps it [m]
+STATION_CLEAR = 0.2  # the escapement lets the next part in once the tool is this far from the pick station [m]
 
 
 class BeltLayout(BaseModel):
@@ -43,7 +54,11 @@ class BeltLayout(BaseModel):
     period: float = Field(default=3.0, gt=0.0, le=600.0)  # a new part every [s] (the indexing cycle)
     spacing: float = Field(default=0.07, gt=0.0, le=1.0)  # centre to centre of queued parts [m]
     part_size: Vec3 = (0.04, 0.04, 0.04)  # each part's box [m]
-    capacity: int = Field(default=4, ge=1, le=MAX_PARTS)  # parts on the belt at most [-]
+    capacity: int = Field(default=4, ge=1, le=MAX_PARTS - 4)  # parts on the belt at most (the block's others:
+    # the part carried and those placed) [-]
+    placed_kept: float = Field(default=10.0, gt=0.0, le=3600.0)  # a placed part stands this long, then is taken [s]
+    # Where the arm puts parts down (``spader plc --pick-place``): tool points, in the fixture or storage [m].
+    slots: tuple[Vec3, ...] = Field(default=(), max_length=8)
 
     @model_validator(mode="after")
     def _shape(self) -> BeltLayout:
@@ -81,8 +96,15 @@ class _Riding:
 
 
 @dataclass
+class _Placed:
+    id: int
+    center: FloatArray
+    since: float  # on the PLC's clock [s]
+
+
+@dataclass
 class Conveyor:
-    """The belt and its parts; ``step`` advances it, ``parts`` says what is on it."""
+    """The belt and its parts, the part carried and those placed; ``step`` advances it, ``parts`` says where."""
 
     layout: BeltLayout
     state: BeltState = BeltState.STOPPED
@@ -90,9 +112,21 @@ class Conveyor:
     riding: list[_Riding] = field(default_factory=list)  # front (nearest the pick station) first
     next_id: int = 1
     since_part: float = math.inf  # since the last part came on [s] (inf: one comes on at the start)
+    carried: tuple[int, FloatArray] | None = None  # the part in the gripper: id, its centre less the tool point [m]
+    placed: list[_Placed] = field(default_factory=list)
+    clock: float = 0.0  # the PLC's time [s]
+    vacant: bool = False  # the pick station's part was taken: the queue waits for the tool to leave
 
-    def step(self, dt: float, running: bool) -> None:
-        """Advance ``dt`` [s]; ``running`` False is the interlock: the belt stops, nothing comes on."""
+    def step(self, dt: float, running: bool, tool: FloatArray | None = None) -> None:
+        """Advance ``dt`` [s]; ``running`` False is the interlock: the belt stops, nothing comes on.
+
+        ``tool`` [m]: where the arm's tool is, for the escapement (None: away).
+        """
+        self.clock += dt
+        if self.vacant and (tool is None or float(np.linalg.norm(np.asarray(tool, float) - np.asarray(
+                self.layout.pick, float))) >= STATION_CLEAR):
+            self.vacant = False  # the tool has left the station: the queue moves up
+        self.placed = [p for p in self.placed if self.clock - p.since < self.layout.placed_kept]
         if not running:
             self.state = BeltState.INTERLOCKED if self.state is not BeltState.STOPPED else BeltState.STOPPED
             return
@@ -102,8 +136,8 @@ class Conveyor:
         for k, part in enumerate(self.riding):
             stop = self._stop(k)
             part.s = min(part.s + travel, stop) if part.s < stop else stop
-            part.state = PartState.ON_BELT if part.s < stop - 1e-9 else (PartState.AT_PICK if k == 0
-                                                                          else PartState.QUEUED)
+            standing = PartState.AT_PICK if k == 0 and not self.vacant else PartState.QUEUED
+            part.state = PartState.ON_BELT if part.s < stop - 1e-9 else standing
         self.since_part += dt
         room = not self.riding or self.riding[-1].s >= self.layout.spacing - 1e-9
         if self.since_part >= self.layout.period and room and len(self.riding) < self.layout.capacity:
@@ -112,22 +146,58 @@ class Conveyor:
             self.since_part = 0.0
 
     def _stop(self, k: int) -> float:
-        """Where the ``k``-th part from the front stops [m along the belt]."""
-        return max(0.0, self.layout.length - k * self.layout.spacing)
+        """Where the ``k``-th part from the front stops [m along the belt] (one place back while the station waits)."""
+        return max(0.0, self.layout.length - (k + int(self.vacant)) * self.layout.spacing)
 
     def take(self, part_id: int) -> bool:
         """The part ``part_id`` leaves the belt (picked): True when it stood at the pick station."""
         if not self.riding or self.riding[0].id != part_id or self.riding[0].state is not PartState.AT_PICK:
             return False
         self.riding.pop(0)
+        self.vacant = True
         return True
+
+    def grasp(self, tool: FloatArray) -> int | None:
+        """Close the gripper at ``tool`` [m]: the part standing at the pick station whose grasp point is there."""
+        if self.carried is not None or not self.riding or self.riding[0].state is not PartState.AT_PICK:
+            return None
+        front = self.riding[0]
+        top = self.center(front.s) + np.array([0.0, 0.0, self.layout.part_size[2] / 2])
+        if float(np.linalg.norm(np.asarray(tool, float) - top)) > GRASP_TOLERANCE:
+            return None
+        self.riding.pop(0)
+        self.carried = (front.id, self.center(front.s) - np.asarray(tool, float))
+        self.vacant = True
+        return front.id
+
+    def release(self, tool: FloatArray) -> int | None:
+        """Open the gripper at ``tool`` [m]: the part carried stands where it is now."""
+        if self.carried is None:
+            return None
+        pid, offset = self.carried
+        while len(self.placed) >= MAX_PARTS - self.layout.capacity - 1:  # the block holds them all: storage is full,
+            self.placed.pop(0)  # the oldest placed is taken away now
+        self.placed.append(_Placed(pid, np.asarray(tool, float) + offset, self.clock))
+        self.carried = None
+        return pid
+
+    def at_grasp(self, tool: FloatArray, within: float) -> int | None:
+        """The part at the pick station whose grasp point is within ``within`` [m] of ``tool`` [m] (None: none)."""
+        if not self.riding or self.riding[0].state is not PartState.AT_PICK:
+            return None
+        front = self.riding[0]
+        top = self.center(front.s) + np.array([0.0, 0.0, self.layout.part_size[2] / 2])
+        return front.id if float(np.linalg.norm(np.asarray(tool, float) - top)) <= within else None
 
     def center(self, s: float) -> FloatArray:
         """The point ``s`` [m] along the belt, at the parts' centre height."""
         return np.asarray(self.layout.entry, float) + self.layout.direction * s
 
-    def parts(self) -> list[tuple[Part, PartState]]:
-        """Each part on the belt as the planner knows it (centre, velocity, where it stops) and its state."""
+    def parts(self, tool: FloatArray | None = None) -> list[tuple[Part, PartState]]:
+        """Each part as the planner knows it (centre, velocity, where it stops) and its state.
+
+        The belt's first, then the one carried (at ``tool`` [m]), then those placed.
+        """
         size = np.asarray(self.layout.part_size, float)
         out = []
         moving = self.state is BeltState.RUNNING
@@ -137,6 +207,9 @@ class Conveyor:
             v = self.layout.direction * self.layout.speed if rides else np.zeros(3)
             out.append((Part(part.id, self.center(part.s), size, v, self.center(stop) if rides else None),
                         part.state))
+        if self.carried is not None and tool is not None:
+            out.append((Part(self.carried[0], np.asarray(tool, float) + self.carried[1], size), PartState.CARRIED))
+        out += [(Part(p.id, p.center, size), PartState.PLACED) for p in self.placed]
         return out
 
 
