@@ -504,8 +504,8 @@ def parts_figures(rows: list[dict], moves: list[MoveRecord], span: float, moving
         "parts_placed": placed,
         "parts_per_minute": 60.0 * placed / span if span > 0 else 0.0,
         "picks_done": sum(1 for m in moves if m.kind == "pick" and m.state == "done"),
-        "picks_failed": sum(1 for m in moves if m.kind == "pick" and m.state != "done"),
-        "places_failed": sum(1 for m in moves if m.kind == "place" and m.state != "done"),
+        "picks_failed": sum(1 for m in moves if m.kind == "pick" and m.state not in ("done", "cut")),
+        "places_failed": sum(1 for m in moves if m.kind == "place" and m.state not in ("done", "cut")),
         "part_collisions": int(np.sum(d <= 0.0)),
         "least_part_distance_m": _finite(float(d.min())) if len(d) else None,
         "least_part_distance_moving_m": _finite(float(d[moving].min())) if moving.any() else None,
@@ -642,7 +642,7 @@ def main(argv: list[str] | None = None) -> int:
     except (operator_file.OperatorFileError, task_file.TaskFileError) as exc:
         p.error(str(exc))
     if a.duration is not None:
-        run = CellRun(run.name, run.operator, run.task, a.duration, operator_seconds=a.duration + 10.0)
+        run = dataclasses.replace(run, duration=a.duration, operator_seconds=a.duration + 10.0)
     if a.move_source != "http":
         if a.attach:
             p.error("--move-source plc runs the PLC's program in the cell's PLC process: not with --attach")

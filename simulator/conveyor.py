@@ -182,12 +182,18 @@ class Conveyor:
         return pid
 
     def at_grasp(self, tool: FloatArray, within: float) -> int | None:
-        """The part at the pick station whose grasp point is within ``within`` [m] of ``tool`` [m] (None: none)."""
-        if not self.riding or self.riding[0].state is not PartState.AT_PICK:
-            return None
-        front = self.riding[0]
-        top = self.center(front.s) + np.array([0.0, 0.0, self.layout.part_size[2] / 2])
-        return front.id if float(np.linalg.norm(np.asarray(tool, float) - top)) <= within else None
+        """The part whose grasp point is within ``within`` [m] of ``tool`` [m] (None: none).
+
+        The one at the pick station, about to be grasped, or one just placed, just let go.
+        """
+        half_z = self.layout.part_size[2] / 2
+        tops = [(p.id, p.center + np.array([0.0, 0.0, half_z])) for p in self.placed]
+        if self.riding and self.riding[0].state is PartState.AT_PICK:
+            front = self.riding[0]
+            tops.append((front.id, self.center(front.s) + np.array([0.0, 0.0, half_z])))
+        near = [(float(np.linalg.norm(np.asarray(tool, float) - top)), pid) for pid, top in tops]
+        best = min(near, default=(np.inf, None))
+        return best[1] if best[0] <= within else None
 
     def center(self, s: float) -> FloatArray:
         """The point ``s`` [m] along the belt, at the parts' centre height."""

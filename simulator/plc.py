@@ -79,8 +79,8 @@ MAX_CATCH_UP = 3  # a late scan advances the physics (and the arm's speed limit)
 START_POLL = 0.02  # until the scenario's start is written, the scan looks for it this often [s]
 DISTANCE_SLACK = 0.03  # the true separation is first sought this much beyond the last scan's (world.human_distance) [m]
 # The tool this close to the grasp point of the part at the pick station is gripping it (its last 6 cm down, the flange
-# about it): its contact is a grasp, not a collision, in the record's true distance to the parts (the service exempts
-# that part on its way down only) [m].
+# about it), and so close to a part it has just placed it is letting go of it: that contact is a grasp or a release,
+# not a collision, in the record's true distance to the parts (the service exempts that part then only) [m].
 GRIP_ZONE = 0.06
 
 
