@@ -24,12 +24,12 @@ from pymodbus.client import AsyncModbusTcpClient
 from pymodbus.exceptions import ModbusException
 
 from gateway import tags
-from gateway.blocks import Feedback, JobRequest, PartsBlock
-from gateway.tags import JobCommand, JobReason, JobState, PartState
+from gateway.blocks import Feedback, PartsBlock
+from gateway.tags import JobCommand, JobReason, PartState
 
 from . import start as start_file
 from .conveyor import BeltLayout
-from .plc_program import POLL, JobLine, Program, _request, _status
+from .plc_program import POLL, JobLine, Program
 from .task import Task
 
 log = logging.getLogger("spader.plc.parts")
@@ -85,37 +85,12 @@ class PickPlaceProgram(Program):
         self.filled = {k: t for k, t in self.filled.items() if now - t < self.layout.placed_kept}
         return [k for k in range(len(self.slots)) if k not in self.filled]
 
-    async def _handling_job(self, command: JobCommand, part: int = 0, offer: list[int] | None = None,
-                            end: float | None = None, stop: asyncio.Event | None = None) -> JobLine:
+    async def _handling_job(self, command: JobCommand, part: int, offer: list[int] | None, end: float | None,
+                            stop: asyncio.Event) -> JobLine:
         """One pick or place job: request it, follow its status until it ends (as ``Program._job``)."""
-        self.seq = (self.seq + 1) & 0xFFFF
-        targets = self.slots[offer] if offer else np.zeros((0, 3))
-        request = JobRequest(self.seq, int(command), targets, len(targets), part)
         sent = time.time()
-        while not await _request(self.client, request):
-            await self._reconnect()
-        status = None
-        while status is None or status.taken_seq != self.seq:
-            status = await _status(self.client)
-            await asyncio.sleep(POLL / 5)
-        waited: dict[str, float] = {}
-        outcome, last = "timed out", time.time()
-        while True:
-            now = time.time()
-            if status.state in (JobState.WAITING, JobState.STOPPED, JobState.PLANNING):
-                key = f"{status.state.name.lower()}: {status.reason.name.lower()}"
-                waited[key] = waited.get(key, 0.0) + (now - last)
-            last = now
-            if status.state in (JobState.DONE, JobState.FAILED):
-                outcome = status.state.name.lower()
-                break
-            if now - sent > JOB_TIMEOUT:
-                break
-            if (end is not None and now >= end) or (stop is not None and stop.is_set()):
-                outcome = "cut"
-                break
-            await asyncio.sleep(POLL)
-            status = await _status(self.client) or status
+        status = await self._send(command, self.slots[offer] if offer else None, part)
+        outcome, status, waited = await self._follow(status, sent, JOB_TIMEOUT, end, stop)
         chosen = (offer[status.chosen - 1] if offer and 1 <= status.chosen <= len(offer) else
                   (offer[0] if offer else -1))
         goal = self.slots[chosen].tolist() if chosen >= 0 else list(self.layout.pick)  # a pick: at the station
@@ -151,7 +126,7 @@ class PickPlaceProgram(Program):
                     await asyncio.wait_for(stop.wait(), POLL)
                 continue
             part = ready[0].id
-            pick = await self._handling_job(JobCommand.PICK, part, end=end, stop=stop)
+            pick = await self._handling_job(JobCommand.PICK, part, None, end, stop)
             self._log(pick, "pick", part)
             if pick.state == "cut":
                 break

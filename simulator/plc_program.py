@@ -88,11 +88,12 @@ class Program:
         self.seq = 0
         self.lines: list[JobLine] = []
 
-    async def _send(self, command: JobCommand, goals: list[tuple[float, float, float]] | None = None) -> JobStatus:
+    async def _send(self, command: JobCommand, goals: list[tuple[float, float, float]] | np.ndarray | None = None,
+                    part: int = 0) -> JobStatus:
         """Write the next request and wait until the service has taken it; its first answer."""
         self.seq = (self.seq + 1) & 0xFFFF
-        targets = np.array(goals or [], dtype=float).reshape(-1, 3)
-        request = JobRequest(self.seq, int(command), targets, len(targets))
+        targets = np.array([] if goals is None else goals, dtype=float).reshape(-1, 3)
+        request = JobRequest(self.seq, int(command), targets, len(targets), part)
         while not await _request(self.client, request):
             await self._reconnect()
         while True:
@@ -100,6 +101,30 @@ class Program:
             if status is not None and status.taken_seq == self.seq:
                 return status
             await asyncio.sleep(POLL / 5)
+
+    async def _follow(self, status: JobStatus, sent: float, timeout: float, end: float | None,
+                      stop: asyncio.Event) -> tuple[str, JobStatus, dict[str, float]]:
+        """Read the job-status block until the job ends.
+
+        Returns how it ended (done, failed, timed out, cut), its last status, and the seconds it spent
+        waiting or stopped, by "state: reason".
+        """
+        waited: dict[str, float] = {}
+        last = time.time()
+        while True:
+            now = time.time()
+            if status.state in (JobState.WAITING, JobState.STOPPED, JobState.PLANNING):
+                key = f"{status.state.name.lower()}: {status.reason.name.lower()}"
+                waited[key] = waited.get(key, 0.0) + (now - last)
+            last = now
+            if status.state in (JobState.DONE, JobState.FAILED):
+                return status.state.name.lower(), status, waited
+            if now - sent > timeout:
+                return "timed out", status, waited
+            if (end is not None and now >= end) or stop.is_set():
+                return "cut", status, waited
+            await asyncio.sleep(POLL)
+            status = await _status(self.client) or status
 
     async def _reconnect(self) -> None:
         await asyncio.sleep(POLL)
@@ -170,25 +195,7 @@ class Program:
         goals = [self.production.goal(i) for i in offer]
         sent = time.time()
         status = await self._send(JobCommand.MOVE, goals)
-        waited: dict[str, float] = {}
-        outcome = "timed out"
-        last = time.time()
-        while True:
-            now = time.time()
-            if status.state in (JobState.WAITING, JobState.STOPPED, JobState.PLANNING):
-                key = f"{status.state.name.lower()}: {status.reason.name.lower()}"
-                waited[key] = waited.get(key, 0.0) + (now - last)
-            last = now
-            if status.state in (JobState.DONE, JobState.FAILED):
-                outcome = status.state.name.lower()
-                break
-            if now - sent > self.task.move_timeout:
-                break
-            if (end is not None and now >= end) or stop.is_set():
-                outcome = "cut"
-                break
-            await asyncio.sleep(POLL)
-            status = await _status(self.client) or status
+        outcome, status, waited = await self._follow(status, sent, self.task.move_timeout, end, stop)
         chosen = offer[status.chosen - 1] if 1 <= status.chosen <= len(offer) else offer[0]
         return JobLine(self.seq, offer, chosen, list(self.production.goal(chosen)), sent, time.time(), outcome,
                        status.reason.name.lower(), status.switches, status.move_id, waited)

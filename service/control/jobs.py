@@ -139,29 +139,23 @@ class JobTable:
             return None
         if self.unacknowledged:
             return JobReason.NOT_ACKNOWLEDGED
-        if command is JobCommand.PICK:
-            try:
-                move = c.pick(request.part, f"plc:{request.seq}", now, Source.PLC)
-            except HandlingRefused as exc:
-                log.warning("job %d: %s", request.seq, exc)
-                return JobReason.PART_NOT_READY
-            except WrongSource:
-                return JobReason.WRONG_SOURCE
-            self.move_id = move.id
-            return None
-        if not 1 <= request.count <= MAX_JOB_GOALS:
-            log.warning("job %d: job_count %d is not 1..%d", request.seq, request.count, MAX_JOB_GOALS)
-            return JobReason.INVALID_REQUEST
-        for k, goal in enumerate(request.goals, start=1):
-            problem = goal_problem(goal)
-            if problem is not None:
-                log.warning("job %d: job_goal%d %s", request.seq, k, problem)
+        if command is not JobCommand.PICK:  # a pick goes to its part: it has no candidates
+            if not 1 <= request.count <= MAX_JOB_GOALS:
+                log.warning("job %d: job_count %d is not 1..%d", request.seq, request.count, MAX_JOB_GOALS)
                 return JobReason.INVALID_REQUEST
+            for k, goal in enumerate(request.goals, start=1):
+                problem = goal_problem(goal)
+                if problem is not None:
+                    log.warning("job %d: job_goal%d %s", request.seq, k, problem)
+                    return JobReason.INVALID_REQUEST
+        key = f"plc:{request.seq}"
         try:
-            if command is JobCommand.PLACE:
-                move = c.place(request.goals, f"plc:{request.seq}", now, Source.PLC)
+            if command is JobCommand.PICK:
+                move = c.pick(request.part, key, now, Source.PLC)
+            elif command is JobCommand.PLACE:
+                move = c.place(request.goals, key, now, Source.PLC)
             else:
-                move = c.request_move(request.goals, f"plc:{request.seq}", now, Source.PLC)
+                move = c.request_move(request.goals, key, now, Source.PLC)
         except HandlingRefused as exc:
             log.warning("job %d: %s", request.seq, exc)
             return JobReason.PART_NOT_READY
