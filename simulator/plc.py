@@ -53,7 +53,7 @@ from .body import true_body
 from .operator import Operator
 from .parts_program import PickPlaceProgram
 from .plc_program import Program
-from .record import RECORD_FLUSH, SPEED_WINDOW
+from .record import RECORD_FLUSH, SPEED_WINDOW, TIME_TOLERANCE
 from .scenarios import SCENARIOS
 from .world import SUBSTEPS, CellWorld
 
@@ -69,7 +69,6 @@ SPEED_MARGIN = 0.98  # [-]
 # its target (the service's setpoint paused a scan, the arm stood) catches up no faster than the cap (measured
 # before: 0.258 m/s over 20 ms in the cell).
 SPEED_GOVERNOR = 0.98  # [-]
-TIME_TOLERANCE = 1e-9  # two times on the physics clock this close are the same [s]
 # The posture the IK holds moves at most this fast on any joint: the service's plans blend theirs at MAX_POSTURE_RATE
 # (1 rad/s) at most, and send it every 10 ms; taken a step at a time, the elbow's null-space motion leaked into the
 # tool (0.256 m/s over 20 ms with the governor); spread over the scans it does not, and a plan is never lagged.

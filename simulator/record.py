@@ -81,6 +81,7 @@ RECORD_FLUSH = 1.0  # the PLC flushes its record to the file at least this often
 ARM_AT_REST = 0.005  # a tool slower than this at every one of the last scans is at rest [m/s]
 REST_SCANS = 10  # ... over this many scans [-]
 SPEED_WINDOW = 0.02  # the tool's speed is measured over this much simulation time (the servo's ripple averages out) [s]
+TIME_TOLERANCE = 1e-9  # two times on the physics clock this close are the same [s]
 
 
 def load(path: Path) -> list[dict]:
@@ -106,16 +107,34 @@ def true_separation(rows: list[dict]) -> np.ndarray:
     return np.array([np.inf if r["human_distance"] is None else r["human_distance"] for r in rows], dtype=float)
 
 
+def window_anchors(sim_t: np.ndarray) -> np.ndarray:
+    """For each scan, the index of the latest scan at least ``SPEED_WINDOW`` of simulation time before it (-1: none).
+
+    The PLC's speed governor bounds the tool against the same anchor, so the measurement and the
+    limit it checks speak of the same window; a fixed count of scans would span less time when
+    late scans step the physics further.
+    """
+    return np.searchsorted(sim_t, sim_t - SPEED_WINDOW + TIME_TOLERANCE, side="right") - 1
+
+
+def windowed_speed(points: np.ndarray, sim_t: np.ndarray) -> np.ndarray:
+    """The fastest of ``points`` (n scans, m points, 3) [m] over each scan's window [m/s] (0 before the first)."""
+    anchor = window_anchors(sim_t)
+    speed = np.zeros(len(sim_t))
+    ok = anchor >= 0
+    if ok.any():
+        i, a = np.nonzero(ok)[0], anchor[ok]
+        travel = np.linalg.norm(points[i] - points[a], axis=2).max(axis=1)
+        speed[i] = travel / np.maximum(sim_t[i] - sim_t[a], 1e-6)
+    return speed
+
+
 def tool_speed(rows: list[dict]) -> np.ndarray:
     """Speed [m/s] of the simulated tool at each scan, over the last ``SPEED_WINDOW`` of simulation time."""
-    tool = np.array([r["tool"] for r in rows]).reshape(-1, 3)
-    sim_t = np.array([r["sim_t"] for r in rows])
-    speed = np.zeros(len(rows))
-    if len(rows) > 2:
-        k = max(2, int(round(SPEED_WINDOW / max(float(np.median(np.diff(sim_t))), 1e-6))))
-        if len(rows) > k:
-            speed[k:] = np.linalg.norm(tool[k:] - tool[:-k], axis=1) / np.maximum(sim_t[k:] - sim_t[:-k], 1e-6)
-    return speed
+    if not rows:
+        return np.zeros(0)
+    tool = np.array([r["tool"] for r in rows], dtype=float).reshape(-1, 1, 3)
+    return windowed_speed(tool, np.array([r["sim_t"] for r in rows], dtype=float))
 
 
 def arm_speed(rows: list[dict]) -> np.ndarray:
@@ -130,13 +149,7 @@ def arm_speed(rows: list[dict]) -> np.ndarray:
 
     a, b, _ = link_capsules(np.array([r["joints"] for r in rows], dtype=float))
     points = np.concatenate([a, b], axis=1)  # (n, 2 links, 3)
-    sim_t = np.array([r["sim_t"] for r in rows])
-    speed = np.zeros(len(rows))
-    if len(rows) > 2:
-        k = max(2, int(round(SPEED_WINDOW / max(float(np.median(np.diff(sim_t))), 1e-6))))
-        if len(rows) > k:
-            travel = np.linalg.norm(points[k:] - points[:-k], axis=2).max(axis=1)
-            speed[k:] = travel / np.maximum(sim_t[k:] - sim_t[:-k], 1e-6)
+    speed = windowed_speed(points, np.array([r["sim_t"] for r in rows], dtype=float))
     return np.maximum(speed, tool_speed(rows))
 
 

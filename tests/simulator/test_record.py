@@ -48,3 +48,4 @@ def test_the_record_is_flushed_as_it_goes_and_a_killed_plc_loses_at_most_a_secon
         assert r.human_distance is not None and r.human_distance > 0.0  # an operator in the world, not touching
     lines = path.read_text().splitlines()
     assert all(json.loads(line) for line in lines[:-1])  # only the last line can be cut by the kill
+

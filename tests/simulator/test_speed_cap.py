@@ -8,7 +8,7 @@ from gateway.tags import CommandMode
 from service.core.arm import HOME_POSTURE, PostureSchedule, posture_within_rate
 from service.core.trajectory import MAX_SPEED_CAP, via_points
 from simulator.plc import PlcSettings, build_plc, scan_logic
-from simulator.record import tool_speed
+from simulator.record import SPEED_WINDOW, tool_speed, window_anchors
 from simulator.world import SUBSTEPS
 
 SERVICE_TICK = 0.01  # the service writes a setpoint block this often [s]
@@ -68,3 +68,18 @@ def test_the_tool_keeps_under_the_cap_every_scan_even_when_the_setpoint_moves_at
         measured = _drive(path, speed, late_every, seed, swivel)
         assert float(measured.max()) <= MAX_SPEED_CAP, f"{measured.max():.4f} m/s at scan {int(np.argmax(measured))}"
         assert float(np.percentile(measured[measured > 0.01], 50)) > 0.8 * speed  # and it keeps the speed asked
+
+
+def test_the_tool_speed_is_measured_over_at_least_the_window_the_governor_bounds() -> None:
+    """Scans of 4 and 5 ms (late scans step the physics further): each speed spans 20 ms or more, never 4 scans of
+    16 ms, and a 1 mm jump in one scan reads as 1 mm over the window, not over the scan."""
+    dt = np.tile([0.004, 0.005], 50)
+    sim_t = np.concatenate([[0.0], np.cumsum(dt)])
+    x = np.where(np.arange(len(sim_t)) >= 60, 0.001, 0.0)
+    rows = [{"sim_t": float(t), "tool": [float(v), 0.0, 0.0]} for t, v in zip(sim_t, x)]
+    speed = tool_speed(rows)
+    anchors = window_anchors(sim_t)
+    assert np.all(anchors[sim_t >= SPEED_WINDOW] >= 0) and np.all(anchors[sim_t < SPEED_WINDOW - 1e-9] == -1)
+    spans = sim_t[anchors >= 0] - sim_t[anchors[anchors >= 0]]
+    assert spans.min() >= SPEED_WINDOW - 1e-9 and spans.max() < SPEED_WINDOW + 0.005
+    assert 0.001 / 0.025 <= speed.max() <= 0.001 / SPEED_WINDOW + 1e-9
