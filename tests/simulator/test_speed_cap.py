@@ -76,7 +76,7 @@ def test_the_tool_speed_is_measured_over_at_least_the_window_the_governor_bounds
     dt = np.tile([0.004, 0.005], 50)
     sim_t = np.concatenate([[0.0], np.cumsum(dt)])
     x = np.where(np.arange(len(sim_t)) >= 60, 0.001, 0.0)
-    rows = [{"sim_t": float(t), "tool": [float(v), 0.0, 0.0]} for t, v in zip(sim_t, x)]
+    rows = [{"sim_t": float(t), "tool": [float(v), 0.0, 0.0]} for t, v in zip(sim_t, x, strict=True)]
     speed = tool_speed(rows)
     anchors = window_anchors(sim_t)
     assert np.all(anchors[sim_t >= SPEED_WINDOW] >= 0) and np.all(anchors[sim_t < SPEED_WINDOW - 1e-9] == -1)
