@@ -48,8 +48,10 @@ class Settings(BaseSettings):
     ssm_human_acceleration: float = Field(default=10.0, gt=0.0, le=100.0)  # a_h with a measured speed [m/s^2]
     # The motion policy: "spader" (whole-arm planning ranked by the time the monitor will allow, replanning, speed
     # and separation monitoring); for comparison "ssm-direct" (the straight path, speed scaling, no replanning)
-    # and "stop-only" (the straight path, a protective stop under S_p at full speed).
-    motion_policy: Literal["spader", "ssm-direct", "stop-only"] = "spader"
+    # and "stop-only" (the straight path, a protective stop under S_p at full speed); with a conveyor,
+    # "stop-for-parts": "ssm-direct" that also waits while a part (not the one it picks) is within the part
+    # clearance of the straight path as the parts stand now (the cobot program's way with parts, issue 35).
+    motion_policy: Literal["spader", "ssm-direct", "stop-only", "stop-for-parts"] = "spader"
     # Where moves come from, one source at a time: "http" (POST /v1/moves) or "plc" (the PLC's job table, read from
     # the tags every tick); a move from the other is refused (409 over HTTP, a reason code over the tags).
     move_source: Literal["http", "plc"] = "http"

@@ -52,6 +52,7 @@ log = logging.getLogger("spader.control")
 MAX_DT = 0.1  # a tick advances the trajectory by at most this, however late it is [s]
 STATS_PERIOD = 10  # ticks between two refreshes of the measured latencies in T_r [-]
 PLAN_TIMEOUT = 1.0  # a plan not back by then is a planner failure [s]
+STRAIGHT_PATH_STEP = 0.005  # the stop-for-parts policy samples the straight path this finely [m]
 
 
 class Mode(Enum):
@@ -473,7 +474,8 @@ class Controller:
         if move.handling is not None and move.handling.phase is Phase.GRIP:
             return None  # the gripper's turn: the arm holds
         why = ("operator stop: the arm holds until POST /v1/resume" if self.stops.operator_hold
-               else self.link.value if self.link is not Link.UP else human_problem) or self._move_off(None)
+               else self.link.value if self.link is not Link.UP else human_problem) or self._move_off(None) \
+            or self._part_on_the_straight_path(move.goal, now)
         if why is not None:
             self.moves.wait(why)
             return None
@@ -483,6 +485,29 @@ class Controller:
         return self.policy.from_rest(move, self.commanded[0], self.tracker.estimate, self.generation, now,
                                      self._arm_problem, fb.joints if fb is not None else None,
                                      MoveOffRule(self.monitor, self.verdict))
+
+    def _part_on_the_straight_path(self, goal: FloatArray, now: Now) -> str | None:
+        """The stop-for-parts policy's wait: a part within its clearance of the straight way to ``goal`` (None: none).
+
+        The parts as they stand now, not as they will move (the comparison's rule); the part a pick
+        goes down to and a placed one on the way up are exempt. Other policies never wait for this.
+        """
+        if self.settings.motion_policy != "stop-for-parts" or self.parts is None or self.commanded is None:
+            return None
+        start = np.asarray(self.commanded[0], float)
+        n = max(2, int(np.ceil(float(np.linalg.norm(np.asarray(goal) - start)) / STRAIGHT_PATH_STEP)) + 1)
+        points = start + np.linspace(0.0, 1.0, n)[:, None] * (np.asarray(goal, float) - start)
+        payload = self.payload
+        if payload is not None:
+            points = points + payload.offset
+        grow = None if payload is None else payload.half
+        for part in self.parts.parts(now.mono):
+            if part.id in self.policy.exempt:
+                continue
+            d = float(part.distance(points, 0.0, grow).min())
+            if d < self.settings.part_clearance:
+                return f"part {part.id} on the straight path: {d:.3f} m (stop for parts)"
+        return None
 
     def _move_off(self, direction: FloatArray | None, peak_speed: float = np.inf) -> str | None:
         """Why a standing arm may not move off along ``direction`` [m] (None: a retreat) at up to ``peak_speed``."""

@@ -13,10 +13,11 @@ PLAN_TIMES_KEPT = 2000  # the planning times of the last this many plans are kep
 
 
 class PlanTimes:
-    """Per finished plan: its times [s] (in the planner, on a CPU, to its result, to the planner's start) and kind."""
+    """Per finished plan: its times [s] (in the planner, on a CPU, to its result, to the planner's start), its kind
+    and whether it planned against parts."""
 
     def __init__(self, kept: int = PLAN_TIMES_KEPT) -> None:
-        self._times: deque[tuple[float, float, float, float, bool]] = deque(maxlen=kept)
+        self._times: deque[tuple[float, float, float, float, bool, bool]] = deque(maxlen=kept)
         self.budget_cut = 0  # whole-arm plans whose detours the planning budget cut [-]
         # choices among alternatives: (alternatives offered, judged in full, cut by the budget, to the result [s],
         # in the planner [s])
@@ -26,7 +27,7 @@ class PlanTimes:
         """A plan that came back (an error is not a planning time)."""
         if outcome.error is None:
             self._times.append((outcome.compute, outcome.cpu, outcome.seconds, outcome.way_there,
-                                outcome.job.arm is not None))
+                                outcome.job.arm is not None, bool(outcome.job.problem.parts)))
             METRICS.plan_seconds.observe(outcome.seconds)
             self.budget_cut += bool(getattr(outcome.result, "budget_cut", False))  # whole-arm plans only
             alternatives = getattr(outcome.result, "alternatives", None)
@@ -56,7 +57,7 @@ class PlanTimes:
         return out
 
     def stats(self) -> dict[str, dict[str, float]]:
-        """Planning time [ms], whole-arm and tool-only: in the planner, on a CPU, overall, and n.
+        """Planning time [ms], whole-arm, tool-only and (either) against parts: in the planner, on a CPU, overall, n.
 
         Whole-arm also counts the plans whose detours the budget cut (``budget_cut``).
 
@@ -66,15 +67,16 @@ class PlanTimes:
         start to the planner's (the way to a planner process and its wake-up).
         """
         out = {}
-        for name, whole in (("whole_arm", True), ("tool_only", False)):
-            kept = np.array([times for *times, w in self._times if w == whole]).reshape(-1, 4) * 1e3
+        kinds = (("whole_arm", lambda w, p: w), ("tool_only", lambda w, p: not w), ("with_parts", lambda w, p: p))
+        for name, kind in kinds:
+            kept = np.array([times for *times, w, p in self._times if kind(w, p)]).reshape(-1, 4) * 1e3
             if len(kept):
                 out[name] = {"p50": float(np.percentile(kept[:, 0], 50)), "p99": float(np.percentile(kept[:, 0], 99)),
                              "max": float(kept[:, 0].max()), "cpu_p50": float(np.percentile(kept[:, 1], 50)),
                              "cpu_p99": float(np.percentile(kept[:, 1], 99)),
                              "p99_wall": float(np.percentile(kept[:, 2], 99)),
                              "p99_there": float(np.percentile(kept[:, 3], 99)), "n": float(len(kept))}
-                if whole:
+                if name == "whole_arm":
                     out[name]["budget_cut"] = float(self.budget_cut)
         if self._choices:
             out["choice"] = self.choices()  # type: ignore[assignment]

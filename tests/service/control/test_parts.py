@@ -122,3 +122,23 @@ def test_the_tracker_drops_torn_reads_and_advances_riding_parts_to_the_time_aske
     assert isinstance(p, Part) and p.id == 7
     np.testing.assert_allclose(p.center, [0.3, 0.264, 0.4], atol=1e-12)  # 2 s at 0.1 m/s
     assert tr.problem(10.05) is None and "stale" in tr.problem(10.2)
+
+
+def test_the_stop_for_parts_baseline_waits_while_a_part_stands_on_its_straight_path():
+    """The comparison policy of issue 35: the straight path, and no start while a part stands within its clearance
+    of it; the part gone, it goes. SPADER plans with the same part there."""
+    standing = PartRecord(9, PartState.PLACED, np.array([0.3, 0.25, 0.4]), SIZE)  # on the way HOME -> GOAL
+    cell = Cell(parts=True, motion_policy="stop-for-parts")
+    cell.parts = [standing]
+    move = _move(cell)
+    cell.ticks(5, human=AWAY)
+    assert not cell.jobs and move.state is MoveState.WAITING
+    assert "part 9 on the straight path" in move.reason, move.reason
+    cell.parts = [STANDING_FAR]
+    cell.ticks(5, human=AWAY)
+    assert cell.jobs and cell.jobs[-1].strategy == "direct"
+    spader = Cell(parts=True)
+    spader.parts = [standing]
+    _move(spader)
+    spader.ticks(2, human=AWAY)
+    assert spader.jobs and spader.jobs[-1].strategy != "direct"

@@ -9,12 +9,13 @@ from service.control.replanner import PlanContext, PlanJob, PlanOutcome
 from service.core.arm import HOME_POSTURE
 from service.core.arm_plan import ArmPlan, ArmProblem, Candidate
 from service.core.envelope import Envelope
+from service.core.parts import Part
 from service.core.pipeline import PlanProblem, PlanResult, PlanStatus
 
 
 def _outcome(whole_arm: bool, verdicts: tuple[str, ...] = (), compute: float = 0.002,
-             error: str | None = None) -> PlanOutcome:
-    problem = PlanProblem(np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.2, 0.3]))
+             error: str | None = None, parts: tuple[Part, ...] = ()) -> PlanOutcome:
+    problem = PlanProblem(np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.2, 0.3]), parts=parts)
     arm = ArmProblem(HOME_POSTURE, HOME_POSTURE, Envelope.empty(), 0.03, 0.02) if whole_arm else None
     job = PlanJob(PlanContext(1, 0, "new move", 0.0), problem, arm)
     tool = PlanResult(PlanStatus.NO_SAFE_PATH, "x", "none")
@@ -34,6 +35,18 @@ def test_whole_arm_and_tool_only_plans_are_kept_apart_and_the_budget_cut_ones_co
     assert stats["whole_arm"]["max"] == 4.0 and stats["whole_arm"]["p99_wall"] > 4.9
     assert stats["whole_arm"]["p99_there"] == 0.5  # from the job's start to the planner's [ms]
     assert stats["tool_only"]["n"] == 1 and "budget_cut" not in stats["tool_only"]
+    assert "with_parts" not in stats  # no plan had parts to keep clear of
+
+
+def test_plans_against_parts_are_reported_of_their_own_whatever_their_kind() -> None:
+    part = (Part(3, np.array([0.45, 0.12, 0.08]), np.full(3, 0.04)),)
+    times = PlanTimes()
+    times.record(_outcome(True, ("chosen",), compute=0.006, parts=part))
+    times.record(_outcome(False, compute=0.003, parts=part))
+    times.record(_outcome(True, ("chosen",), compute=0.001))
+    stats = times.stats()
+    assert stats["with_parts"]["n"] == 2 and stats["with_parts"]["max"] == 6.0
+    assert stats["whole_arm"]["n"] == 2 and stats["tool_only"]["n"] == 1
 
 
 def test_choices_are_reported_by_the_alternatives_offered_with_how_many_were_judged_in_full() -> None:
