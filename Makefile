@@ -12,7 +12,7 @@ MODBUS_PORT ?= 5020
 HTTP_PORT   ?= 8000
 OUT         ?= out
 
-.PHONY: install runtime test test-fast bench soak lint check-plan cell compose clean
+.PHONY: install runtime test test-fast bench bench-parts soak lint check-plan cell compose clean
 
 # The runtime only: what the cell and the service need (no PyTorch, no test tools).
 runtime: $(RUNTIME_STAMP)
@@ -73,6 +73,10 @@ check-plan: install
 
 bench: install
 	$(BIN)/python -m bench.run --out docs/benchmarks.md
+
+# The parts section of docs/benchmarks.md alone (issue 35; `make bench` runs it too): four runs of 5 minutes.
+bench-parts: install
+	$(BIN)/python -m bench.parts --doc docs/benchmarks.md
 
 lint: install
 	$(BIN)/ruff check service gateway models simulator tests bench

@@ -3,7 +3,8 @@
 Planning latency p50/p99 of the forced strategies on the public scenarios, search against
 OMPL, the time law against Ruckig, the capsule distance kernel against python-fcl called pair
 by pair on the same batch, the cell's reaction time with real processes (``bench.reaction``),
-and the throughput of each policy beside the production and the stress operator (``bench.collab``).
+the throughput of each policy beside the production and the stress operator (``bench.collab``),
+and production with the conveyor, pick and place, SPADER beside the stop-for-parts baseline (``bench.parts``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import collab, reaction
+from bench import collab, parts, reaction
 from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
 from bench.soak import BEGIN as SOAK_BEGIN
@@ -254,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reaction-probes", type=int, default=100, help="update-to-tag samples per configuration")
     ap.add_argument("--collab-seconds", type=float, default=collab.COLLAB_SECONDS,
                     help="length of each collaborative run (0: skip the collaborative-throughput section)")
+    ap.add_argument("--parts-seconds", type=float, default=parts.PARTS_SECONDS,
+                    help="length of each production run with parts (0: skip the parts section)")
     a = ap.parse_args(argv)
     if not a.scenarios.exists():
         print(f"scenario file {a.scenarios} not found", file=sys.stderr)
@@ -274,6 +277,10 @@ def main(argv: list[str] | None = None) -> int:
         collab.plots(results, summ, a.out.parent / "img")
         lines = collab.section(results, summ, a.collab_seconds, "img", latency)
         collab.write_section(a.out, lines)
+        print("\n".join(lines))
+    if a.parts_seconds > 0:  # production with the conveyor, pick and place, beside the baseline (bench.parts)
+        lines = parts.section(parts.measure(a.parts_seconds), a.parts_seconds)
+        parts.write_section(a.out, lines)
         print("\n".join(lines))
     return 0
 

@@ -28,7 +28,7 @@ from gateway.tags import GripperCommand
 
 from ..core.geometry import FloatArray
 
-APPROACH_HEIGHT = 0.10  # the hover point above where the gripper acts: the flange (0.054 m) clear of the part [m]
+APPROACH_HEIGHT = 0.12  # the hover point above where the gripper acts: the links clear of the part by its clearance [m]
 GRIP_TIMEOUT = 1.0  # the gripper confirms within this, or the move fails [s]
 
 

@@ -175,4 +175,4 @@ class JobTable:
         state = JobState[move.state.name]
         reason = reason_code(move.reason) if move.state in (MoveState.WAITING, MoveState.STOPPED,
                                                              MoveState.FAILED) else JobReason.NONE
-        return JobStatus(seq, state, reason, move.goal_index + 1, len(move.switches), move.id, self.source)
+        return JobStatus(seq, state, reason, move.offered_index + 1, len(move.switches), move.id, self.source)

@@ -77,6 +77,16 @@ class Move:
         return np.asarray(self.goals[self.goal_index])
 
     @property
+    def offered_index(self) -> int:
+        """The goal chosen among those the move was given [-].
+
+        A handling move past its approach goes on to the slot its approach chose (its later phases
+        have one goal each).
+        """
+        h = self.handling
+        return h.chosen if h is not None and h.history else self.goal_index
+
+    @property
     def alternatives(self) -> bool:
         """True for a move with more than one goal to choose from."""
         return len(self.goals) > 1

@@ -13,8 +13,10 @@ PLAN_TIMES_KEPT = 2000  # the planning times of the last this many plans are kep
 
 
 class PlanTimes:
-    """Per finished plan: its times [s] (in the planner, on a CPU, to its result, to the planner's start), its kind
-    and whether it planned against parts."""
+    """Per finished plan: its times [s], its kind and whether it planned against parts.
+
+    The times: in the planner, on a CPU, to its result, to the planner's start.
+    """
 
     def __init__(self, kept: int = PLAN_TIMES_KEPT) -> None:
         self._times: deque[tuple[float, float, float, float, bool, bool]] = deque(maxlen=kept)

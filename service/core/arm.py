@@ -28,7 +28,7 @@ import numpy as np
 
 from . import ik
 from .envelope import Envelope
-from .geometry import FloatArray, nearest_capsule_pairs
+from .geometry import FloatArray, nearest_capsule_pairs, segment_segment_distance
 from .kinematics import (
     LINK_CAPSULES,
     LINK_RADII,
@@ -246,46 +246,60 @@ def _certify(traj: Trajectory, tau: FloatArray, q: FloatArray, sep: FloatArray, 
     return worst
 
 
-def obstacle_bound(path: ArmPath, traj: Trajectory, obstacles: Callable[[float, float], Envelope],
-                   clearance: float) -> float:
+#: Capsules (a, b (n, m, 3) [m], radii (n, m) [m]) holding every place the obstacles may be over each of n
+#: windows of trajectory time from ``t0`` (n,) to ``t1`` (n,) [s].
+ObstacleTracks = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray, FloatArray]]
+
+
+def window_separations(q0: FloatArray, q1: FloatArray, a: FloatArray, b: FloatArray, r: FloatArray) -> FloatArray:
+    """The least moving link distance [m] to each window's capsules (a, b (n, m, 3), r (n, m)) at both ends (n, 2)."""
+    n = len(q0)
+    la, lb, lr = moving_link_capsules(np.concatenate([q0, q1]))  # (2n, 7, 3): the window's starts, then its ends
+    la, lb = la.reshape(2, n, -1, 3).swapaxes(0, 1), lb.reshape(2, n, -1, 3).swapaxes(0, 1)  # (n, 2, 7, 3)
+    d = segment_segment_distance(la[:, :, :, None, :], lb[:, :, :, None, :], a[:, None, None, :, :],
+                                 b[:, None, None, :, :])  # (n, 2, 7 links, m)
+    return np.asarray((d - lr[None, None, :, None] - r[:, None, None, :]).min(axis=(2, 3)))
+
+
+def obstacle_bound(path: ArmPath, traj: Trajectory, obstacles: ObstacleTracks, clearance: float) -> float:
     """The least distance [m] of the moving links along ``path`` (of ``traj``) to obstacles that move.
 
     ``obstacles(t0, t1)``: capsules holding every place the obstacles may be while the arm is between
-    trajectory times ``t0`` and ``t1`` [s] (for parts on a belt, each part's track over that window,
-    stretched as the monitor may stretch it: ``core.parts.swept_envelope``). Between two samples the
-    obstacles are then a static set, and the link separation is bounded as the person's is
-    (``_certify``: the joints' motion times each joint's reach); intervals that do not decide are
-    halved, each half with its own, smaller set. Decided against ``clearance`` [m]: a sample under
-    it answers at once.
+    trajectory times ``t0`` and ``t1`` [s], for many windows at once (for parts on a belt, each
+    part's track over that window, stretched as the monitor may stretch it:
+    ``core.arm_plan.part_tracks``). Within a window the obstacles are then a static set, and the link
+    separation is bounded as the person's is (``_certify``: the joints' motion times each joint's
+    reach); windows that do not decide are halved, each half with its own, smaller set, all the
+    windows of a halving at once. Decided against ``clearance`` [m]: a sample under it answers at once.
     """
     worst = float("inf")
     reach = _reach(path.q)
-    pending = [(float(path.tau[i]), float(path.tau[i + 1]), path.q[i], path.q[i + 1], reach[i], reach[i + 1])
-               for i in range(len(path.tau) - 1)]
+    t0, t1 = np.asarray(path.tau[:-1], float), np.asarray(path.tau[1:], float)
+    q0, q1, r0, r1 = path.q[:-1], path.q[1:], reach[:-1], reach[1:]
     for depth in range(MAX_HALVINGS + 1):
-        undecided = []
-        for t0, t1, q0, q1, r0, r1 in pending:
-            env = obstacles(t0, t1)
-            if env.is_empty:
-                continue
-            s, _, _ = _separations(np.stack([q0, q1]), env)
-            worst = min(worst, float(np.min(s)))
-            if worst < clearance:
-                return worst  # a sample itself is too close
-            low = 0.5 * (s[0] + s[1] - float(np.sum(np.abs(q1 - q0) * np.maximum(r0, r1))))
-            if low < clearance:
-                undecided.append((t0, t1, q0, q1, r0, r1))
-        if not undecided:
+        if not len(t0):
+            return worst
+        a, b, r = obstacles(t0, t1)
+        if a.shape[1] == 0:
+            return worst
+        s = window_separations(q0, q1, a, b, r)
+        worst = min(worst, float(s.min()))
+        if worst < clearance:
+            return worst  # a sample itself is too close
+        low = 0.5 * (s[:, 0] + s[:, 1] - np.sum(np.abs(q1 - q0) * np.maximum(r0, r1), axis=1))
+        undecided = low < clearance
+        if not undecided.any():
             return worst
         if depth == MAX_HALVINGS:
-            return min(worst, low)
-        tm = np.array([0.5 * (u[0] + u[1]) for u in undecided])
+            return min(worst, float(low[undecided].min()))
+        t0, t1, q0, q1, r0, r1 = (x[undecided] for x in (t0, t1, q0, q1, r0, r1))
+        tm = 0.5 * (t0 + t1)
         pm, _, _ = traj.at_time(tm)
-        qm = ik.solve_many(pm, np.stack([u[2] for u in undecided]), path.schedule.at(tm))[0]
+        qm = ik.solve_many(pm, q0, path.schedule.at(tm))[0]
         rm = _reach(qm)
-        pending = []
-        for k, (t0, t1, q0, q1, r0, r1) in enumerate(undecided):
-            pending += [(t0, float(tm[k]), q0, qm[k], r0, rm[k]), (float(tm[k]), t1, qm[k], q1, rm[k], r1)]
+        t0, t1 = np.concatenate([t0, tm]), np.concatenate([tm, t1])
+        q0, q1 = np.concatenate([q0, qm]), np.concatenate([qm, q1])
+        r0, r1 = np.concatenate([r0, rm]), np.concatenate([rm, r1])
     return worst
 
 

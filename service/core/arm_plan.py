@@ -34,6 +34,7 @@ import numpy as np
 
 from .arm import (
     ArmPath,
+    ObstacleTracks,
     PostureSchedule,
     SpeedPrediction,
     certified,
@@ -42,10 +43,11 @@ from .arm import (
     obstacle_bound,
     predict,
     predict_speed,
+    window_separations,
 )
 from .envelope import Envelope
 from .geometry import FloatArray
-from .parts import DEFAULT_PART_CLEARANCE, Part, swept_envelope
+from .parts import DEFAULT_PART_CLEARANCE, Part
 from .pipeline import PlanProblem, PlanResult, WaypointProposer, plan
 from .ssm import SsmParameters
 
@@ -56,6 +58,8 @@ DETOUR_WORTH = 0.15  # detours are tried when the monitor is predicted to make a
 # to say (S_p, at least 0.14 m standing here), and the speed prediction counts where it would stop the arm.
 LINK_CLEARANCE = 0.0  # [m]
 OVER_BUDGET = "not planned: over the"  # the verdict of a detour the budget cut begins so [-]
+PART_START_SLACK = 0.002  # links that stand nearer a part than its clearance plan this much less than they stand [m]
+PART_START_FLOOR = 0.005  # ... down to this [m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -303,8 +307,9 @@ def certify_best(j: Judgement, arm: ArmProblem) -> ArmPlan:
             rejected.append(replace(cand, link_bound=path.bound, verdict=f"links too close ({path.bound:.3f} m)"))
             continue
         if arm.parts:
-            to_parts = obstacle_bound(path, result.trajectory, part_tracks(arm), arm.part_clearance)
-            if to_parts < arm.part_clearance:
+            clearance = parts_clearance_from(path, arm)
+            to_parts = obstacle_bound(path, result.trajectory, part_tracks(arm), clearance)
+            if to_parts < clearance:
                 rejected.append(replace(cand, link_bound=path.bound,
                                         verdict=f"links too close to a part's track ({to_parts:.3f} m)"))
                 continue
@@ -317,10 +322,31 @@ def certify_best(j: Judgement, arm: ArmProblem) -> ArmPlan:
     return ArmPlan(best[1], best[2], best[3], tuple(ranked + rejected))
 
 
-def part_tracks(arm: ArmProblem) -> Callable[[float, float], Envelope]:
-    """Where ``arm``'s parts may be while the arm is between trajectory times t0 and t1 [s] (its stretched window)."""
-    def tracks(t0: float, t1: float) -> Envelope:
-        return swept_envelope(arm.parts, arm.part_stretch * t1 + arm.part_lag, since=t0)
+def parts_clearance_from(path: ArmPath, arm: ArmProblem) -> float:
+    """The links' clearance to the parts [m] for a plan along ``path``.
+
+    ``arm.part_clearance``; for links that already stand nearer a part (over a part just put down,
+    say), ``PART_START_SLACK`` less than they stand, down to ``PART_START_FLOOR``: the arm may move
+    away, never nearer than it stands.
+    """
+    a, b, r = part_tracks(arm)(np.zeros(1), np.zeros(1))
+    at_start = float(window_separations(path.q[:1], path.q[:1], a, b, r).min())
+    if at_start >= arm.part_clearance + PART_START_SLACK:
+        return arm.part_clearance
+    return max(PART_START_FLOOR, min(arm.part_clearance, at_start - PART_START_SLACK))
+
+
+def part_tracks(arm: ArmProblem) -> ObstacleTracks:
+    """Where ``arm``'s parts may be while the arm is between trajectory times t0 and t1 [s] (its stretched window).
+
+    Each part's track from t0 to ``part_stretch`` t1 + ``part_lag``, a capsule of its circumradius.
+    """
+    def tracks(t0: FloatArray, t1: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        until = arm.part_stretch * t1 + arm.part_lag
+        a = np.stack([p.center_at(t0) for p in arm.parts], axis=1).reshape(len(t0), len(arm.parts), 3)
+        b = np.stack([p.center_at(until) for p in arm.parts], axis=1).reshape(len(t0), len(arm.parts), 3)
+        r = np.broadcast_to(np.array([float(np.linalg.norm(p.half)) for p in arm.parts]), (len(t0), len(arm.parts)))
+        return a, b, np.ascontiguousarray(r)
 
     return tracks
 

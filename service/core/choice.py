@@ -335,6 +335,26 @@ def choose(problem: PlanProblem, goals: FloatArray, arm: ArmProblem, proposer: W
             chosen, plan = i, p
             break
         failed[i] = p.reason
+    if chosen is None and not hopeless:
+        # Every goal judged failed its certification (the links' bound against the parts comes only then): the
+        # goals left unjudged for the judged ones' times are judged now, in order, until one verifies.
+        for i in order:
+            if i in judgements or blocked[i] is not None:
+                continue
+            sub = replace(problem, goal=goals[i])
+            j = judge_direct(sub, arm) if direct_only else judge_arm(sub, plain, proposer)
+            judgements[i] = j
+            why = _startable(j, from_rest, move_off)
+            if why is not None:
+                refusals[i] = why
+                continue
+            if j.best is None:
+                continue
+            p = certify_best(j, arm)
+            if p.ok:
+                chosen, plan = i, p
+                break
+            failed[i] = p.reason
     if chosen is not None and current is not None and chosen != current:
         switch = _switch_reason(current, chosen, blocked, refusals, judgements, failed, predicted)
     for i, j in judgements.items():

@@ -65,6 +65,8 @@ def test_a_place_chooses_a_slot_puts_the_part_down_and_lets_it_go():
     _run_until(cell, lambda: place.state.finished)
     assert place.state is MoveState.DONE, place.reason
     chosen = place.handling.chosen
+    assert chosen == 1  # the nearer slot; the PLC's job status reports it, not the descent's one goal
+    assert place.offered_index == chosen and place.goal_index == 0
     placed = next(r for r in cell.parts if r.id == AT_PICK.id)
     assert placed.state is PartState.PLACED
     np.testing.assert_allclose(placed.center, SLOTS[chosen] - [0.0, 0.0, SIZE[2] / 2], atol=2e-3)

@@ -226,3 +226,20 @@ def test_the_time_bound_is_never_above_the_time_law_and_close_to_it():
         exact = via_points(np.stack([a, b]), 0.25, 0.5).duration
         bound = time_bound(PlanProblem(a, b), b)
         assert bound <= exact + 1e-9 and bound >= 0.96 * exact
+
+
+def test_a_goal_whose_links_fail_against_a_part_gives_way_to_one_not_judged_for_its_time():
+    """The soonest goal's tool keeps clear of a part standing under it, its flange does not: its certification
+    fails after the judging, and the goals passed over for its time are judged then, one of them chosen."""
+    from dataclasses import replace
+
+    from service.core.parts import Part
+
+    arm, env = _arm(None)
+    goals = GOALS[[6, 3, 7]]
+    soonest = int(np.argmin([time_bound(_problem(env), g) for g in goals]))
+    under = Part(1, goals[soonest] - np.array([0.0, 0.0, 0.05]), np.full(3, 0.04))  # its top 0.03 m below the tool
+    c = choose(replace(_problem(env), parts=(under,)), goals, replace(arm, parts=(under,), part_clearance=0.02))
+    assert c.ok and c.index != soonest
+    assert "links too close to a part" in c.alternatives[soonest].verdict
+    _assert_verified(c, env, goals[c.index])
