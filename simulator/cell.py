@@ -496,7 +496,7 @@ def parts_figures(rows: list[dict], moves: list[MoveRecord], span: float, moving
     """Pick and place: parts placed (per minute), jobs failed, and the arm's true distance to the parts.
 
     A scan at a part distance of 0 or less is a collision of the arm or its carried part with a part
-    (pybullet; the part the gripper is at, about to grasp it, left out: ``simulator.plc.GRIP_ZONE``).
+    (pybullet; the part the gripper goes down to or rises from, left out: ``simulator.plc.GRIP_ZONE``).
     """
     d = np.array([r.get("part_distance") if r.get("part_distance") is not None else np.inf for r in rows])
     placed = sum(1 for m in moves if m.kind == "place" and m.state == "done")

@@ -77,10 +77,12 @@ AT_TARGET = 0.002  # tool within this of the setpoint, at rest, is at target [m]
 MAX_CATCH_UP = 3  # a late scan advances the physics (and the arm's speed limit) by at most this many periods [-]
 START_POLL = 0.02  # until the scenario's start is written, the scan looks for it this often [s]
 DISTANCE_SLACK = 0.03  # the true separation is first sought this much beyond the last scan's (world.human_distance) [m]
-# The tool this close to the grasp point of the part at the pick station is gripping it (its last 6 cm down, the flange
-# about it), and so close to a part it has just placed it is letting go of it: that contact is a grasp or a release,
-# not a collision, in the record's true distance to the parts (the service exempts that part then only) [m].
-GRIP_ZONE = 0.06
+# The tool this close to the grasp point of the part at the pick station is on its way down to grip it (the descent
+# from the hover point, service.control.handling.APPROACH_HEIGHT 0.12 m above, the gripper's fingers reaching about
+# the part), and so close to a part it has just placed it is letting go of it and rising: that contact is a grasp or
+# a release, not a collision, in the record's true distance to the parts. The service exempts that part then only;
+# every other part (the next in the queue is 0.16 m behind) is measured all along [m].
+GRIP_ZONE = 0.13
 
 
 class PlcSettings(BaseSettings):
