@@ -20,7 +20,7 @@ import numpy as np
 from .core.decoding import candidates
 from .core.geometry import FloatArray
 from .core.grid import DEFAULT_GRID, Grid
-from .core.pipeline import PlanProblem
+from .core.pipeline import PlanProblem, obstacle_envelope
 
 log = logging.getLogger(__name__)
 
@@ -74,8 +74,12 @@ class WaypointModel:
         return np.asarray(out, dtype=float)
 
     def __call__(self, problem: PlanProblem) -> Iterator[FloatArray]:
-        """Ranked waypoint candidates [m] for ``problem``, built lazily (a ``WaypointProposer``)."""
-        x = self.grid.encode(problem.start, problem.goal, problem.envelope, problem.clearance)
+        """Ranked waypoint candidates [m] for ``problem``, built lazily (a ``WaypointProposer``).
+
+        The grid marks the person's cells and the cells the parts will occupy during the move
+        (``obstacle_envelope``), so that the network proposes around both.
+        """
+        x = self.grid.encode(problem.start, problem.goal, obstacle_envelope(problem), problem.clearance)
         return candidates(self.scores(x[None, :])[0], problem.goal, self.grid)
 
 

@@ -163,8 +163,12 @@ SWEEP_SLACK = 2.0  # the lattice search keeps clear of the parts' tracks over th
 SWEEP_EXTRA = 1.0  # and this much more [s]
 
 
-def _search_envelope(problem: PlanProblem) -> Envelope:
-    """The person's envelope and, for the lattice search, each part's track over the move grown to its clearance."""
+def obstacle_envelope(problem: PlanProblem) -> Envelope:
+    """What the lattice search and the network's grid keep clear of.
+
+    The person's envelope and each part's track over the move, grown to the part clearance (and
+    the carried part's size).
+    """
     if not problem.parts:
         return problem.envelope
     until = SWEEP_SLACK * vector_norm(problem.goal - problem.start) / problem.max_speed + SWEEP_EXTRA
@@ -391,7 +395,7 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         t = timer.add("mlp", t)
         if strategy == "mlp":
             return _failure(PlanStatus.NO_SAFE_PATH, "no waypoint proposal of the model verified", timer, t_start)
-    found = search_path(problem.start, problem.goal, _search_envelope(problem), problem.clearance, problem.grid)
+    found = search_path(problem.start, problem.goal, obstacle_envelope(problem), problem.clearance, problem.grid)
     t = timer.add("search", t)
     r = realise(problem, found.waypoints, checks) if found.waypoints is not None else None
     t = timer.add("realise", t)

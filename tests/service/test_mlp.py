@@ -68,3 +68,22 @@ def test_cli_with_a_corrupt_model_warns_and_auto_still_plans(tmp_path):
     auto, forced = (json.loads(line) for line in p.stdout.splitlines())
     assert auto["ok"] and auto["planner"] == "search"
     assert not forced["ok"] and forced["status"] == "model_unavailable"
+
+
+def test_the_network_sees_the_cells_a_part_will_occupy_during_the_move():
+    """A part riding across the middle of the cell: its cells are obstacles in the grid the network reads, as the
+    person's are; the same problem without it leaves them free."""
+    from service.core.grid import DEFAULT_GRID, OBSTACLE_VALUE
+    from service.core.parts import Part
+
+    model = WaypointModel.load(SHIPPED_MODEL)
+    seen = []
+    scores = model.scores
+    model.scores = lambda x: (seen.append(np.array(x[0])), scores(x))[1]  # type: ignore[method-assign]
+    part = Part(4, np.array([0.3, 0.1, 0.3]), np.full(3, 0.04), np.array([0.0, 0.1, 0.0]), np.array([0.3, 0.4, 0.3]))
+    start, goal = np.array([0.1, 0.25, 0.3]), np.array([0.5, 0.25, 0.3])
+    for parts in ((part,), ()):
+        next(iter(model(PlanProblem(start, goal, parts=parts))), None)
+    track = [DEFAULT_GRID.flat_index(DEFAULT_GRID.cell_of(part.center_at(t))) for t in (0.0, 1.0, 2.0, 3.0)]
+    assert all(seen[0][i] == OBSTACLE_VALUE for i in track)
+    assert not np.any(seen[1] == OBSTACLE_VALUE)
