@@ -86,6 +86,8 @@ def cell_view(loop: ControlLoop, lateness_window: float | None = None) -> dict[s
             int(lateness_window / loop.period) if lateness_window else None),
         "reaction_path_us": c.latency.stages(),
         "plan_ms": c.plan_times.stats(),
+        # the controller's contract: the largest a link strayed from the IK's configuration while moving [m]
+        "posture_deviation_m": c.posture_watch.worst,
         "scheduling": loop.scheduling,
         "parts": _parts_view(c, now.mono),
     }

@@ -484,6 +484,7 @@ def summarise(run: CellRun, rows: list[dict], moves: list[MoveRecord], cell: dic
         "plc_scan_busy_ms": {"p50": float(np.percentile(busy, 50) * 1e3), "p99": float(np.percentile(busy, 99) * 1e3)},
         "reaction_time_s": cell.get("reaction_time"),
         "plan_ms": cell.get("plan_ms"),
+        "posture_deviation_m": cell.get("posture_deviation_m"),  # the controller's contract (docs/controller.md)
         "tick_lateness_ms": cell.get("tick_lateness_ms"),  # the service's control task, over the samples it keeps
         "scheduling": cell.get("scheduling"),  # the control loop's and the planner's, as in effect
         "service_settings": run.service_env,

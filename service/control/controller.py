@@ -33,6 +33,7 @@ from ..core.reach import ReachModel
 from ..core.separation import arm_separation
 from ..settings import Settings
 from .clock import Now
+from .conformance import PostureWatch
 from .events import Event, EventLog
 from .follower import Pva, TrajectoryFollower
 from .handling import GRIP_TIMEOUT, Handling, Kind, Phase
@@ -111,6 +112,7 @@ class Controller:
         self.policy = ReplanPolicy(s)
         self.reach = ReachModel()  # where and when the operator reaches, for the choice among goals
         self.parts = PartsTracker(s.parts_max_age) if s.parts else None  # a cell with a conveyor
+        self.posture_watch = PostureWatch()  # the controller holds the posture sent, as the verification assumed
         # id of a trajectory taken -> the time its t = 0 was verified for (None: no part moved, any timing holds)
         self._anchors: dict[int, float | None] = {}
         self.gripper = GripperCommand.KEEP  # what the setpoint block asks of the gripper (a level, once set)
@@ -315,7 +317,9 @@ class Controller:
                 job = self._start(now, human_problem)
         if job is not None:
             self._in_flight = job.context
-        return TickOutputs(self._setpoint(), job)
+        setpoint = self._setpoint()
+        self.posture_watch.sent(setpoint.posture if self.mode is Mode.MOVING else None)
+        return TickOutputs(setpoint, job)
 
     def _arm_problem(self, seed: FloatArray, posture: FloatArray) -> ArmProblem:
         """The whole-arm part of a plan from joints ``seed`` [rad] holding ``posture`` [rad], as the monitor sees."""
@@ -331,7 +335,8 @@ class Controller:
         assert v is not None and self.commanded is not None
         fault = (self.link.value if self.link is not Link.UP else human_problem) or (
             f"separation {v.separation.distance:.3f} m under S_p(0) {v.s_p_rest:.3f} m (ISO/TS 15066)"
-            if v.too_close else None) or self._late_against_parts(now)
+            if v.too_close else None) or self._late_against_parts(now) or \
+            self.posture_watch.check(fb.joints, fb.tool, now.mono)
         override, fault = (f.override, fault) if fault is not None else self.monitor.next_override(
             f.override, v, planned_speed, float(np.linalg.norm(self.commanded[1])), dt, self._braking)
         if fault is not None:

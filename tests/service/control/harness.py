@@ -26,11 +26,11 @@ BLOCKING = {**AWAY, "left_wrist": (0.25, 0.3, 0.15)}
 _Q: dict[tuple, np.ndarray] = {}
 
 
-def joints_at(tool: np.ndarray) -> np.ndarray:
-    """The iiwa's joint angles [rad] with the flange at ``tool`` [m], holding the home posture (cached per mm)."""
-    key = tuple(np.round(tool, 3))
+def joints_at(tool: np.ndarray, posture: np.ndarray = HOME_POSTURE) -> np.ndarray:
+    """The iiwa's joint angles [rad] with the flange at ``tool`` [m], holding ``posture`` (cached per mm, mrad)."""
+    key = (tuple(np.round(tool, 3)), tuple(np.round(posture, 3)))
     if key not in _Q:
-        _Q[key] = ik.solve(np.array(key), HOME_POSTURE, HOME_POSTURE)[0]
+        _Q[key] = ik.solve(np.array(key[0]), np.array(key[1]), np.array(key[1]))[0]
     return _Q[key]
 
 
@@ -67,6 +67,8 @@ class Cell:
         self.held: tuple[int, np.ndarray] | None = None
         self.grasp_works = True  # False: the gripper closes on nothing whatever is there
         self.gripper_applied = GripperCommand.OPEN
+        self.posture = HOME_POSTURE.copy()  # the posture the fake PLC's IK holds: the one sent while running
+        self.own_posture: np.ndarray | None = None  # a controller with its own redundancy resolution (not ours)
 
     def now(self) -> Now:
         return self.clock.now()
@@ -74,7 +76,8 @@ class Cell:
     def tick(self, plans: tuple[PlanOutcome, ...] = (), dt: float = 0.01) -> TickOutputs:
         self.clock.advance(dt)
         self.scan += 1
-        fb = Feedback(self.scan, self.status, 0, 0, self.tool.copy(), joints_at(self.tool), self.gripper,
+        held = self.posture if self.own_posture is None else self.own_posture
+        fb = Feedback(self.scan, self.status, 0, 0, self.tool.copy(), joints_at(self.tool, held), self.gripper,
                       self.held[0] if self.held is not None else 0)
         out = self.c.tick(self.now(), TickInputs(fb if self.link else None, self.link, plans=plans,
                                                  parts=self._parts_block(dt)))
@@ -131,6 +134,8 @@ class Cell:
         elif sp.mode == CommandMode.RUN:
             status |= Status.RUNNING
             self.tool = sp.position.copy()
+            if np.any(sp.posture):
+                self.posture = np.array(sp.posture, dtype=float)
             if self.held is not None and self.parts is not None:  # the part held goes with the tool
                 self.parts = [PartRecord(r.id, r.state, self.tool + self.held[1], r.size) if r.id == self.held[0]
                               else r for r in self.parts]
