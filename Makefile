@@ -12,15 +12,16 @@ MODBUS_PORT ?= 5020
 HTTP_PORT   ?= 8000
 OUT         ?= out
 
-.PHONY: install runtime test test-fast bench bench-parts soak lint check-plan cell compose clean
+.PHONY: install runtime test test-fast bench bench-parts docs soak lint check-plan cell compose clean
 
-# The runtime only: what the cell and the service need (no PyTorch, no test tools).
+# The runtime and the simulated cell (the sim extra: pybullet, the operator, the plots); no PyTorch, no test tools.
+# A real cell's service and gateway need the runtime alone: pip install . (docker/Dockerfile.service).
 runtime: $(RUNTIME_STAMP)
 
 $(RUNTIME_STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet -e '.[sim]'
 	$(BIN)/python -c "import service.core.bernstein, service.core.ik"  # compile the numba kernels into their cache
 	touch $@
 
@@ -30,7 +31,7 @@ install: $(DEV_STAMP)
 $(DEV_STAMP): $(RUNTIME_STAMP)
 	@command -v mbpoll >/dev/null && command -v chromium >/dev/null && command -v faketime >/dev/null || \
 		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mbpoll chromium faketime; }
-	$(BIN)/python -m pip install --quiet -e '.[dev,train]'
+	$(BIN)/python -m pip install --quiet -e '.[sim,dev,train]'
 	touch $@
 
 test: install
@@ -77,6 +78,10 @@ bench: install
 # The parts section of docs/benchmarks.md alone (issue 35; `make bench` runs it too): four runs of 5 minutes.
 bench-parts: install
 	$(BIN)/python -m bench.parts --doc docs/benchmarks.md
+
+# The documentation site from docs/ into out/site/; --strict fails on a broken link or anchor.
+docs: install
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
 lint: install
 	$(BIN)/ruff check service gateway models simulator tests bench

@@ -553,7 +553,10 @@ def main(argv: list[str] | None = None) -> int:
     plots(results, summ, img)
     lines = section(results, summ, a.seconds, "img", lat)
     if a.doc:
+        from bench import headline  # headline imports this module
+
         write_section(a.doc, lines)
+        headline.write(a.doc.parent.parent / "README.md", a.out.parent)
     print("\n".join(lines))  # noqa: T201
     print(f"({time.time() - t0:.0f} s)")  # noqa: T201
     return 0

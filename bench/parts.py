@@ -33,7 +33,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from bench import bare_loop
+from bench import bare_loop, headline
 from bench.doc import write_between
 from gateway.tags import PartState
 from simulator.cell import CellRun, generic_reason, run_cell
@@ -216,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = section(results, a.seconds)
     if a.doc:
         write_section(a.doc, lines)
+        headline.write(a.doc.parent.parent / "README.md", a.out.parent)
     print("\n".join(lines))  # noqa: T201
     print(f"({time.time() - t0:.0f} s)")  # noqa: T201
     return 0

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import collab, parts, reaction
+from bench import collab, headline, parts, reaction
 from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
 from bench.soak import BEGIN as SOAK_BEGIN
@@ -282,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
         lines = parts.section(parts.measure(a.parts_seconds), a.parts_seconds)
         parts.write_section(a.out, lines)
         print("\n".join(lines))
+    headline.write(a.out.parent.parent / "README.md")  # the README's headline table, from these runs
     return 0
 
 

@@ -130,7 +130,13 @@ def main(argv: list[str] | None = None, stdin: TextIO | None = None, stdout: Tex
         import importlib
 
         module = {**PROCESSES, **SIMULATOR_TOOLS}[argv[0]][0]
-        return int(importlib.import_module(module).main(argv[1:]))
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as exc:  # a real cell's runtime: the simulator is the sim extra
+            print(f"spader {argv[0]}: {exc}; the simulated cell needs the project's sim extra "  # noqa: T201
+                  "(pip install '.[sim]')", file=sys.stderr)
+            return 1
+        return int(mod.main(argv[1:]))
     if argv and argv[0] in TOOLS:
         return _tool(argv[0], argv[1:])
     args = build_parser().parse_args(argv)
