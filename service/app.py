@@ -25,6 +25,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.staticfiles import StaticFiles
 
 from .control import (
     Controller,
@@ -54,6 +55,8 @@ log = logging.getLogger("spader.service")
 
 PAGE = Path(__file__).with_name("web") / "index.html"
 STREAM_PERIOD = 0.04  # live view frame period [s] (25 Hz)
+VIEW_RECORD_PERIOD = 0.1  # the recorded view's frame period (SPADER_VIEW_RECORD) [s]
+VENDOR = PAGE.parent / "vendor"  # three.js, vendored from npm: the page loads nothing from elsewhere
 GC_THRESHOLD = 20000  # allocations between two young-generation collections (700 by default) [-]
 GIL_SWITCH_INTERVAL = 0.001  # [s]
 
@@ -113,15 +116,34 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     loop.scheduling = await _schedule(settings.realtime_priority, process)
     log.info("control loop %s, planner %s", loop.scheduling["control_loop"], loop.scheduling["planner"])
     task = loop.start()
+    recorder = asyncio.create_task(record_view(loop, settings.view_record)) if settings.view_record else None
     try:
         yield
     finally:
+        if recorder is not None:
+            recorder.cancel()
+            with contextlib.suppress(asyncio.CancelledError, OSError):
+                await recorder
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):  # a dead task was logged when it died
             await task
         await replanner.close()
         sys.setswitchinterval(switch_interval)
         scheduling.restore(was)
+
+
+async def record_view(loop: ControlLoop, path: Path) -> None:
+    """Write a live-view frame every ``VIEW_RECORD_PERIOD`` to ``path`` (JSON Lines), flushed every second."""
+    frames = FrameBuilder()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w") as f:
+        flushed = time.monotonic()
+        while True:
+            f.write(json.dumps(frames.frame(loop)) + "\n")
+            if time.monotonic() - flushed >= 1.0:
+                f.flush()
+                flushed = time.monotonic()
+            await asyncio.sleep(VIEW_RECORD_PERIOD)
 
 
 async def _schedule(priority: int, process: PlannerProcess | None) -> dict[str, str]:
@@ -314,6 +336,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=(settings or get_settings()).max_body_bytes)
     for router in (planning, cell, ops):
         app.include_router(router)
+    app.mount("/static", StaticFiles(directory=VENDOR), name="static")  # the view's vendored three.js
     return app
 
 

@@ -19,6 +19,7 @@ PROCESSES = {
     "serve": ("service.app", "run the HTTP service and its control task (uvicorn)"),
     "human": ("simulator.human", "play a scripted operator to the service"),
     "cell": ("simulator.cell", "run the whole cell on loopback, play a scenario, write the report"),
+    "replay": ("service.replay", "open the live view on a recorded run (its view.jsonl), with a scrubber"),
 }
 #: Commands of the simulator that are not processes: subcommand -> (module whose main(argv) runs it, help).
 SIMULATOR_TOOLS = {

@@ -94,6 +94,9 @@ class Settings(BaseSettings):
     # a directory: every plan job is written there as it finishes, with its times, for replay offline
     # (`python -m bench.replay_plans DIR`); pickles of this version's classes, read only by this code
     plan_record: Path | None = None
+    # The live view's frames, 10 a second, as JSON Lines in this file: what `spader replay RUN_DIR` plays back
+    # (the arm, the operator's envelope, S_p, the trajectory, the events). `spader cell` writes it beside its record.
+    view_record: Path | None = None
     max_body_bytes: int = Field(default=65536, ge=1024, le=16 * 2**20)  # larger request bodies get 413 [bytes]
     max_http_connections: int = Field(default=64, ge=4, le=4096)  # beyond this uvicorn answers 503 [-]
     token: SecretStr | None = None  # bearer token the write endpoints require; None leaves them open

@@ -14,9 +14,11 @@ from gateway.tags import Status
 
 from .control import Controller, ControlLoop, Move
 from .core.grid import DEFAULT_GRID
+from .core.kinematics import link_capsules
 from .schema import MoveStatus, Switch
 
 PREVIEW_POINTS = 60  # points of the active trajectory in a live-view frame [-]
+EVENTS_SHOWN = 20  # the latest events in a live-view frame (the timeline) [-]
 
 
 def _finite(x: float) -> float | None:
@@ -156,4 +158,34 @@ class FrameBuilder:
             "waypoints": last_plan.waypoints if last_plan is not None and c.follower.active else [],
             "planner": move.planner if move is not None else None,
             "goal": move.goal.tolist() if move is not None else None,
+            # the 3D view: the links as the monitor's capsules, S_p's zone and its colour, the alternatives, the parts
+            "t": loop.clock.now().wall,
+            "links": [] if fb is None else _links(fb.joints),
+            "verdict": _verdict(c, loop),
+            "human_state": {"presence": c.tracker.estimate.presence.value,
+                            "problem": c.tracker.problem(loop.clock.now().mono)},
+            "goals": [] if move is None else move.goals.tolist(),
+            "goal_index": None if move is None else move.goal_index,
+            "parts": [] if c.parts is None or c.parts.block is None else [
+                {"id": r.id, "state": r.state.name.lower(), "center": np.round(r.center, 4).tolist(),
+                 "size": np.round(r.size, 4).tolist()} for r in c.parts.block.parts],
+            "events": [{"t": e.t, "kind": e.kind, "reason": e.reason} for e in list(c.log.events)[-EVENTS_SHOWN:]],
         }
+
+
+def _links(joints: np.ndarray) -> list[list[Any]]:
+    """The arm's link capsules at ``joints`` [rad]: [a (3,), b (3,), radius] [m] each, as the monitor has them."""
+    a, b, r = link_capsules(np.asarray(joints, float))
+    return [[np.round(a[k], 4).tolist(), np.round(b[k], 4).tolist(), float(r[k])] for k in range(len(r))]
+
+
+def _verdict(c: Controller, loop: ControlLoop) -> str:
+    """What the S_p zone's colour says: unknown (no or stale human data), stop, slowed or clear."""
+    v = c.verdict
+    if v is None or c.tracker.problem(loop.clock.now().mono) is not None:
+        return "unknown"
+    if v.too_close or c.mode.value == "stopped":
+        return "stop"
+    if c.mode.value == "moving" and c.follower.override < 0.99:
+        return "slowed"
+    return "clear"

@@ -335,7 +335,7 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
         "serve": ["serve", "--port", str(http_port), "--gateway-port", str(gw_port)],
         "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
-    env = {"SPADER_TOKEN": token, **run.service_env}
+    env = {"SPADER_TOKEN": token, "SPADER_VIEW_RECORD": str(out / "view.jsonl"), **run.service_env}
     if run.belt is not None:  # the PLC drives the conveyor and picks and places its parts through the job table
         belt_path = out / "belt.json"
         dump_belt(run.belt, belt_path)

@@ -14,14 +14,25 @@ from ..helpers import free_port, spader_process
 pytestmark = pytest.mark.slow  # real processes and sockets
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync"]
+# WebGL in software (SwiftShader through ANGLE): the machine has no GPU, as many a control cabinet's PC
+FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+         "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync"]
+# The 3D scene's pixels that are not the white background: the arm, the operator, the box (JS, in the page)
+DRAWN = """() => { const s = document.getElementById('scene'); const c = document.createElement('canvas');
+  c.width = s.width; c.height = s.height; const g = c.getContext('2d'); g.drawImage(s, 0, 0);
+  const d = g.getImageData(0, 0, c.width, c.height).data; let n = 0, arm = 0, person = 0;
+  for (let i = 0; i < d.length; i += 4) { if (d[i] < 245 || d[i + 1] < 245 || d[i + 2] < 245) n++;
+    if (Math.abs(d[i] - 0x88) < 30 && Math.abs(d[i + 1] - 0x99) < 30 && Math.abs(d[i + 2] - 0xaa) < 30) arm++;
+    if (d[i] > 200 && d[i + 1] > 110 && d[i + 1] < 200 && d[i + 2] < 120) person++; }
+  return [n, arm, person]; }"""
 
 
 def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
     assert shutil.which("chromium"), "chromium is missing: `make install` installs it with apt-get"
     gw, http, token = free_port(), free_port(), "view-test-token"
-    env = {"SPADER_TOKEN": token}
+    view = tmp_path / "view.jsonl"
+    env = {"SPADER_TOKEN": token, "SPADER_VIEW_RECORD": str(view)}
     url = f"http://127.0.0.1:{http}"
     t0 = time.time() + 1.0
     with spader_process("gateway", "--port", str(gw), port=gw), \
@@ -62,6 +73,17 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
         assert max(rates) >= 20, rates
         page.screenshot(path=str(tmp_path / "live-view.png"))
         assert (tmp_path / "live-view.png").stat().st_size > 20_000
+        # the 3D view: its own render loop (requestAnimationFrame) at 20 frames/s or more, in software GL, and the
+        # arm's links and the operator drawn
+        fps = []
+        for _ in range(3):
+            time.sleep(1.0)
+            fps.append(int(page.text_content("#fps")))
+        assert max(fps) >= 20, fps
+        drawn, arm, person = page.evaluate(DRAWN)
+        assert drawn > 20_000 and arm > 300 and person > 300, (drawn, arm, person)
+        assert page.text_content("#verdict") in ("clear", "slowed", "stop", "unknown")
+        assert page.locator("#events li").count() >= 1  # the timeline: the stop, the plans
         # the connection drops (the service dies) and comes back (a new one on the same port)
         os.killpg(serve.pid, signal.SIGKILL)
         serve.wait()
@@ -72,4 +94,19 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
             before = page.text_content("#heartbeat")
             page.wait_for_function(f"document.getElementById('heartbeat').textContent !== '{before}'",
                                    timeout=5000)
+        # the same view on the recorded run: `spader replay` opens it, the scrubber moves through it
+        replay = free_port()
+        with spader_process("replay", str(view), "--port", str(replay), port=replay):
+            page.goto(f"http://127.0.0.1:{replay}/")
+            page.wait_for_function("document.getElementById('link').textContent.startsWith('replay of')",
+                                   timeout=15000)
+            n = int(page.text_content("#link").split()[2])
+            assert n >= 20  # 10 frames a second of the run
+            scrub = "(e, v) => { e.value = v; e.dispatchEvent(new Event('input')); }"
+            page.eval_on_selector("#scrub", scrub, n // 2)
+            middle = page.text_content("#replay-time")
+            page.eval_on_selector("#scrub", scrub, n - 1)
+            assert float(page.text_content("#replay-time").split()[0]) > float(middle.split()[0]) > 0.0
+            page.wait_for_function("+document.getElementById('fps').textContent >= 20", timeout=10000)
+            assert page.evaluate(DRAWN)[1] > 300  # the arm drawn at the scrubbed frame
         browser.close()
