@@ -17,7 +17,8 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
-FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist"]
+FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+         "--in-process-gpu"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,11 +35,11 @@ def main(argv: list[str] | None = None) -> int:
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path=shutil.which("chromium") or "/usr/bin/chromium",
                                              headless=True, args=FLAGS)
-                page = browser.new_page(viewport={"width": 1110, "height": 720})
+                page = browser.new_page(viewport={"width": 1000, "height": 660})
                 deadline = time.time() + 120
                 while time.time() < deadline:
                     try:
-                        page.goto("http://127.0.0.1:18000/")
+                        page.goto("http://127.0.0.1:18000/?resolution=1")
                         break
                     except Exception:  # noqa: BLE001 - the cell is starting
                         time.sleep(0.5)

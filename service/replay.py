@@ -45,7 +45,7 @@ def create_app(frames: list[dict]) -> FastAPI:
     """The replay's app: the page, the vendored three.js, the frames."""
     app = FastAPI(title="SPADER Cell replay")
 
-    @app.get("/", include_in_schema=False)
+    @app.get("/", include_in_schema=False, response_model=None)
     async def index(replay: str | None = None) -> HTMLResponse | RedirectResponse:
         if replay is None:
             return RedirectResponse("/?replay=1")

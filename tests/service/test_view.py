@@ -16,16 +16,10 @@ pytestmark = pytest.mark.slow  # real processes and sockets
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # WebGL in software (SwiftShader through ANGLE): the machine has no GPU, as many a control cabinet's PC
 FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+         "--in-process-gpu",  # software GL in the browser's own process, not a GPU process the browser runs at nice 5
          "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
          "--disable-sync"]
-# The 3D scene's pixels that are not the white background: the arm, the operator, the box (JS, in the page)
-DRAWN = """() => { const s = document.getElementById('scene'); const c = document.createElement('canvas');
-  c.width = s.width; c.height = s.height; const g = c.getContext('2d'); g.drawImage(s, 0, 0);
-  const d = g.getImageData(0, 0, c.width, c.height).data; let n = 0, arm = 0, person = 0;
-  for (let i = 0; i < d.length; i += 4) { if (d[i] < 245 || d[i + 1] < 245 || d[i + 2] < 245) n++;
-    if (Math.abs(d[i] - 0x88) < 30 && Math.abs(d[i + 1] - 0x99) < 30 && Math.abs(d[i + 2] - 0xaa) < 30) arm++;
-    if (d[i] > 200 && d[i + 1] > 110 && d[i + 1] < 200 && d[i + 2] < 120) person++; }
-  return [n, arm, person]; }"""
+
 
 
 def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
@@ -76,13 +70,16 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
         # the 3D view: its own render loop (requestAnimationFrame) at 20 frames/s or more, in software GL, and the
         # arm's links and the operator drawn
         fps = []
-        for _ in range(3):
+        for _ in range(5):  # five one-second windows of the page's own count
             time.sleep(1.0)
             fps.append(int(page.text_content("#fps")))
         assert max(fps) >= 20, fps
-        drawn, arm, person = page.evaluate(DRAWN)
-        assert drawn > 20_000 and arm > 300 and person > 300, (drawn, arm, person)
+        stats = page.evaluate("viewStats()")  # what the scene holds and what the last frame drew
+        assert stats["links"] == 8 and stats["zone"] == 7 and stats["human"] >= 3, stats
+        assert stats["triangles"] > 3000 and stats["calls"] >= 6, stats
         assert page.text_content("#verdict") in ("clear", "slowed", "stop", "unknown")
+        assert stats["zoneColour"] == {"clear": 0x22BB77, "slowed": 0xEE9900, "stop": 0xDD3333,
+                                       "unknown": 0x888888}[stats["verdict"]]
         assert page.locator("#events li").count() >= 1  # the timeline: the stop, the plans
         # the connection drops (the service dies) and comes back (a new one on the same port)
         os.killpg(serve.pid, signal.SIGKILL)
@@ -108,5 +105,6 @@ def test_live_view_follows_the_cell_and_its_stop_button_stops_it(tmp_path):
             page.eval_on_selector("#scrub", scrub, n - 1)
             assert float(page.text_content("#replay-time").split()[0]) > float(middle.split()[0]) > 0.0
             page.wait_for_function("+document.getElementById('fps').textContent >= 20", timeout=10000)
-            assert page.evaluate(DRAWN)[1] > 300  # the arm drawn at the scrubbed frame
+            stats = page.evaluate("viewStats()")
+            assert stats["links"] == 8 and stats["triangles"] > 3000, stats  # the arm drawn at the scrubbed frame
         browser.close()
