@@ -18,7 +18,7 @@ from pathlib import Path
 from playwright.sync_api import sync_playwright
 
 FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
-         "--in-process-gpu"]
+         "--in-process-gpu", "--disable-gpu-compositing"]
 
 
 def main(argv: list[str] | None = None) -> int:

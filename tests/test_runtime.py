@@ -15,6 +15,7 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+from typing import TextIO
 
 import pytest
 
@@ -63,12 +64,20 @@ def test_the_service_and_the_gateway_run_without_the_simulator(runtime_venv: Pat
     spader = str(runtime_venv / "bin" / "spader")
     modbus, http = free_port(), free_port()
     env = _env(runtime_venv.parent)
+    logs = runtime_venv.parent / "logs"
+    logs.mkdir(exist_ok=True)
+    with (logs / "gateway.log").open("w") as gw_log, (logs / "serve.log").open("w") as serve_log:
+        _run_both(spader, modbus, http, env, gw_log, serve_log)
+
+
+def _run_both(spader: str, modbus: int, http: int, env: dict[str, str], gw_log: TextIO, serve_log: TextIO) -> None:
+    """The gateway and the service from the runtime venv: the service answers /healthz and plans."""
     procs = [subprocess.Popen([spader, "gateway", "--port", str(modbus)], cwd="/", env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)]
+                              stdout=gw_log, stderr=subprocess.STDOUT)]
     try:
         wait_port(modbus)
         procs.append(subprocess.Popen([spader, "serve", "--port", str(http), "--gateway-port", str(modbus)], cwd="/",
-                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+                                      env=env, stdout=serve_log, stderr=subprocess.STDOUT))
         wait_port(http, timeout=120.0)
         url = f"http://127.0.0.1:{http}"
         deadline = time.monotonic() + 30.0
@@ -88,7 +97,7 @@ def test_the_service_and_the_gateway_run_without_the_simulator(runtime_venv: Pat
             answer = json.loads(resp.read())
         assert answer["ok"] and answer["planner"] in ("direct", "search", "mlp"), answer
         for p in procs:
-            assert p.poll() is None, p.stderr.read() if p.stderr else ""
+            assert p.poll() is None, f"{p.args[1]} exited with {p.returncode}"
     finally:
         for p in procs:
             p.terminate()

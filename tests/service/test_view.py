@@ -17,6 +17,7 @@ CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # WebGL in software (SwiftShader through ANGLE): the machine has no GPU, as many a control cabinet's PC
 FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
          "--in-process-gpu",  # software GL in the browser's own process, not a GPU process the browser runs at nice 5
+         "--disable-gpu-compositing",  # the page composited in software: SwiftShader draws the 3D scene only
          "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
          "--disable-sync"]
 
