@@ -139,7 +139,11 @@ async def record_view(loop: ControlLoop, path: Path) -> None:
     with path.open("w") as f:
         flushed = time.monotonic()
         while True:
-            f.write(json.dumps(frames.frame(loop)) + "\n")
+            try:
+                f.write(json.dumps(frames.frame(loop)) + "\n")
+            except (OSError, ValueError, TypeError):  # the recording ends, the control task does not
+                log.exception("the view's record %s ends", path)
+                return
             if time.monotonic() - flushed >= 1.0:
                 f.flush()
                 flushed = time.monotonic()

@@ -12,7 +12,7 @@ import numpy as np
 
 from gateway.tags import Status
 
-from .control import Controller, ControlLoop, Move
+from .control import Controller, ControlLoop, Mode, Move
 from .core.grid import DEFAULT_GRID
 from .core.kinematics import link_capsules
 from .schema import MoveStatus, Switch
@@ -139,6 +139,8 @@ class FrameBuilder:
         move = c.moves.active
         last_plan = c.log.last_plan()
         v = c.verdict
+        now = loop.clock.now()
+        problem = c.tracker.problem(now.mono)  # the human data's: none, stale, not yet
         return {
             "mode": c.mode.value,
             "last_stop_reason": c.last_stop_reason,
@@ -149,7 +151,7 @@ class FrameBuilder:
             "separation": _finite(v.separation.distance) if v is not None else None,
             "s_p": v.s_p.total if v is not None else None,
             "override": c.follower.override if c.mode.value == "moving" else 0.0,
-            "reaction_time": {**c.latency.terms(c.tracker.estimate.age(loop.clock.now().mono)),
+            "reaction_time": {**c.latency.terms(c.tracker.estimate.age(now.mono)),
                               **c.latency.measured()},
             "human": [{"name": n, "a": a.tolist(), "b": b.tolist(), "r": float(r)}
                       for n, a, b, r in zip(env.names, env.a, env.b, env.radius, strict=True)],
@@ -159,11 +161,10 @@ class FrameBuilder:
             "planner": move.planner if move is not None else None,
             "goal": move.goal.tolist() if move is not None else None,
             # the 3D view: the links as the monitor's capsules, S_p's zone and its colour, the alternatives, the parts
-            "t": loop.clock.now().wall,
+            "t": now.wall,
             "links": [] if fb is None else _links(fb.joints),
-            "verdict": _verdict(c, loop),
-            "human_state": {"presence": c.tracker.estimate.presence.value,
-                            "problem": c.tracker.problem(loop.clock.now().mono)},
+            "verdict": _verdict(c, problem),
+            "human_state": {"presence": c.tracker.estimate.presence.value, "problem": problem},
             "goals": [] if move is None else move.goals.tolist(),
             "goal_index": None if move is None else move.goal_index,
             "parts": [] if c.parts is None or c.parts.block is None else [
@@ -179,13 +180,13 @@ def _links(joints: np.ndarray) -> list[list[Any]]:
     return [[np.round(a[k], 4).tolist(), np.round(b[k], 4).tolist(), float(r[k])] for k in range(len(r))]
 
 
-def _verdict(c: Controller, loop: ControlLoop) -> str:
+def _verdict(c: Controller, human_problem: str | None) -> str:
     """What the S_p zone's colour says: unknown (no or stale human data), stop, slowed or clear."""
     v = c.verdict
-    if v is None or c.tracker.problem(loop.clock.now().mono) is not None:
+    if v is None or human_problem is not None:
         return "unknown"
-    if v.too_close or c.mode.value == "stopped":
+    if v.too_close or c.mode is Mode.STOPPED:
         return "stop"
-    if c.mode.value == "moving" and c.follower.override < 0.99:
+    if c.mode is Mode.MOVING and c.follower.override < 0.99:
         return "slowed"
     return "clear"

@@ -27,7 +27,6 @@ from gateway import tags
 from gateway.blocks import Feedback, PartsBlock
 from gateway.tags import JobCommand, JobReason, PartState
 
-from . import start as start_file
 from .conveyor import BeltLayout
 from .plc_program import POLL, JobLine, Program
 from .task import Task
@@ -99,19 +98,7 @@ class PickPlaceProgram(Program):
 
     async def run(self, t0: float | Path | None, stop: asyncio.Event) -> list[JobLine]:
         """Pick and place from scenario time ``first_move_at`` until ``duration`` or ``stop``."""
-        if self.log_path is not None:
-            self.log_path.parent.mkdir(parents=True, exist_ok=True)
-            self.log_path.write_text("")
-        await self._wait_for_service()
-        while isinstance(t0, Path) or t0 is None:
-            read = start_file.read(t0) if isinstance(t0, Path) else None
-            if read is not None or t0 is None:
-                t0 = read if read is not None else time.time()
-                break
-            await asyncio.sleep(POLL)
-        begin = t0 + self.task.first_move_at
-        await asyncio.sleep(max(0.0, begin - time.time()))
-        end = None if self.duration is None else begin + self.duration
+        end = await self._start_window(t0)
         while not stop.is_set() and (end is None or time.time() < end):
             holding = await held_part(self.client)
             if holding:  # a part in the gripper (a pick that ended late): put it down first

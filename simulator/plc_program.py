@@ -154,24 +154,29 @@ class Program:
             with self.log_path.open("a") as f:
                 f.write(json.dumps(line) + "\n")
 
-    async def run(self, t0: float | Path | None, stop: asyncio.Event) -> list[JobLine]:
-        """Run the task from scenario time ``first_move_at`` (``t0`` wall time, or the file it is written to)."""
+    async def _start_window(self, t0: float | Path | None) -> float | None:
+        """Wait for the service and for scenario time ``first_move_at``; the wall time [s] the production ends.
+
+        The jobs log is begun first. ``t0``: the scenario's wall time, or the file it is written to (None: now).
+        None back: it runs until stopped.
+        """
         if self.log_path is not None:
             self.log_path.parent.mkdir(parents=True, exist_ok=True)
             self.log_path.write_text("")
         await self._wait_for_service()
         while isinstance(t0, Path) or t0 is None:
             read = start_file.read(t0) if isinstance(t0, Path) else None
-            if read is not None:
-                t0 = read
-                break
-            if t0 is None:
-                t0 = time.time()
+            if read is not None or t0 is None:
+                t0 = read if read is not None else time.time()
                 break
             await asyncio.sleep(POLL)
         begin = t0 + self.task.first_move_at
         await asyncio.sleep(max(0.0, begin - time.time()))
-        end = None if self.duration is None else begin + self.duration
+        return None if self.duration is None else begin + self.duration
+
+    async def run(self, t0: float | Path | None, stop: asyncio.Event) -> list[JobLine]:
+        """Run the task from scenario time ``first_move_at`` (``t0`` wall time, or the file it is written to)."""
+        end = await self._start_window(t0)
         while not stop.is_set() and (offer := self.production.offer()) is not None and \
                 (end is None or time.time() < end):
             line = await self._job(offer, end, stop)
