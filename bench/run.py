@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import collab, headline, parts, reaction
+from bench import collab, headline, parts, reach_stall, reaction
 from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
 from bench.soak import BEGIN as SOAK_BEGIN
@@ -277,6 +277,9 @@ def main(argv: list[str] | None = None) -> int:
         collab.plots(results, summ, a.out.parent / "img")
         lines = collab.section(results, summ, a.collab_seconds, "img", latency)
         collab.write_section(a.out, lines)
+        print("\n".join(lines))
+        lines = reach_stall.section(reach_stall.measure(a.collab_seconds), a.collab_seconds)  # what no choice wins back
+        reach_stall.write_section(a.out, lines)
         print("\n".join(lines))
     if a.parts_seconds > 0:  # production with the conveyor, pick and place, beside the baseline (bench.parts)
         lines = parts.section(parts.measure(a.parts_seconds), a.parts_seconds)

@@ -1,0 +1,170 @@
+"""What no choice of goal can win back: the time the production operator's reaches stall every leg of the task.
+
+For a bench of the production operator (issue 34; the scenario's keypoints as played, no sensing
+noise), every ``STEP``: his envelope (the hand spheres), and for every straight leg between two
+goals of the task, ``LEG_SAMPLES`` points along it, the speed the monitor allows the tool there:
+the flange's separation less the update band, the benchmark's T_r and Z_d, and the human speed
+of the policy (the ISO 13855 constants, or the monitored one: the fastest keypoint's speed
+directed at the legs). The tool alone, so the separation is the largest the arm could have there, and
+the speed the most the monitor could allow. An instant is *stalled* when every leg has a point
+where that is under the creep speed: the arm, whatever goal it goes to and whatever the order,
+cannot go on straight past it until he has gone.
+
+The estimate of the ratio to operator-absent: over each stalled stretch the arm can at most
+stand out the standing part of one move (its dwell and its start, the absent run's ``stand``),
+and the rest of the stretch is lost to every policy that follows legs between the task's goals:
+``1 - sum(max(0, R_i - stand)) / D``. A detour around him, or a part of a leg where he allows
+the speed, is not counted: this is an estimate of what the choice of goal can do, not a proof.
+
+    python -m bench.reach_stall [--variants y+:1,x+:2,x-:3,y+:4] [--seconds 90] [--doc docs/benchmarks.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bench.doc import write_between
+from service.core.envelope import build_envelope
+from service.core.kinematics import LINK_RADII
+from service.core.ssm import CREEP_SPEED, allowed_speeds
+from service.settings import Settings
+from simulator.scenarios import COLLAB_SECONDS, production
+
+STEP = 0.05  # [s]
+LEG_SAMPLES = 9  # points along each leg [-]
+REACTION_TIME = 0.048  # T_r: the production runs' median (docs/benchmarks.md) [s]
+UPDATE_INTERVAL = 0.015  # the human updates' p99 interval in those runs: the update band [s]
+SPEED_CAP = 0.25  # [m/s]
+SLOWED = 0.99  # a rate under this is slowed [-]
+STAND = 0.49  # the standing part of a move, operator absent: (90 s - the moves' 70.5 s) / 40 moves [s]
+KEYPOINTS = ("head", "left_wrist", "right_wrist")
+VARIANTS = (("y+", 1), ("x+", 2), ("x-", 3), ("y+", 4))  # bench.collab's production benches
+BEGIN, END = "<!-- reach-stall:begin -->", "<!-- reach-stall:end -->"
+
+
+@dataclass(frozen=True)
+class Stall:
+    """One bench: the share of the run stalled, its stretches, the time lost to every choice and the estimate."""
+
+    name: str
+    slowed_share: float  # of the run, no leg at full speed [-]
+    slowed_rate: float  # the best leg's mean rate then [-]
+    stretches: int
+    lost: float  # [s]
+    estimate: float  # of the ratio to operator-absent, at most [-]
+
+
+def progress(seconds: float, side: str, seed: int, measured: bool, settings: Settings | None = None) -> np.ndarray:
+    """Per ``STEP`` of the bench's run: the best rate [0, 1] of progress of any leg between the task's goals.
+
+    A leg's rate: its time at the speed cap over its time at the speeds the monitor allows along it
+    (0 where that is under the creep speed anywhere).
+    """
+    s = settings or Settings()
+    p = s.ssm
+    sc = production(seed, side, seconds)
+    goals = np.array(sc.goals, float)
+    i, j = np.triu_indices(len(goals), k=1)
+    u = np.linspace(0.0, 1.0, LEG_SAMPLES)
+    points = (goals[i][:, None] + u[None, :, None] * (goals[j] - goals[i])[:, None]).reshape(-1, 3)
+    length = np.linalg.norm(goals[j] - goals[i], axis=1)
+    times = np.arange(0.0, seconds, STEP)
+    out = np.ones(len(times))
+    previous = None
+    for n, t in enumerate(times):
+        pose = sc.human_at(float(t))
+        if pose is None:
+            previous = None
+            continue
+        env = build_envelope(pose, hand_radius=s.hand_radius)
+        d = np.asarray(env.distance(points), float) - float(LINK_RADII[-1])
+        if measured and previous is not None:  # the monitor's: the fastest keypoint's speed directed at the arm
+            speed = float(np.max(_directed_speed(pose, previous, points)))
+            band = (speed + p.human_acceleration * UPDATE_INTERVAL) * UPDATE_INTERVAL
+            v = allowed_speeds(d - band, REACTION_TIME, s.sensing_uncertainty, p, measured_speed=speed)
+        else:
+            v = allowed_speeds(d - p.human_speed_near * UPDATE_INTERVAL, REACTION_TIME, s.sensing_uncertainty, p)
+        v = np.minimum(v.reshape(len(i), LEG_SAMPLES), SPEED_CAP)
+        with np.errstate(divide="ignore"):
+            slowed = np.where(np.any(v < CREEP_SPEED, axis=1), np.inf, np.mean(1.0 / v, axis=1)) * length
+        out[n] = float(np.max(length / SPEED_CAP / slowed))
+        previous = pose
+    return out
+
+
+def _directed_speed(pose: dict, previous: dict, points: np.ndarray) -> np.ndarray:
+    """The fastest keypoint's speed directed at each of ``points`` [m/s] (0: all move away)."""
+    best = np.zeros(len(points))
+    for k in KEYPOINTS:
+        x, v = np.asarray(pose[k], float), (np.asarray(pose[k], float) - np.asarray(previous[k], float)) / STEP
+        to = points - x
+        best = np.maximum(best, (to @ v) / np.maximum(np.linalg.norm(to, axis=1), 1e-9))
+    return best
+
+
+def stall(seconds: float, side: str, seed: int, measured: bool) -> Stall:
+    """The bench's stalled stretches and the estimate they give."""
+    rate = progress(seconds, side, seed, measured)
+    slowed = rate < SLOWED
+    edges = np.diff(np.concatenate([[0], slowed.astype(int), [0]]))
+    begins, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    lost = float(sum(max(float(np.sum(1.0 - rate[b:e])) * STEP - STAND, 0.0)
+                     for b, e in zip(begins, ends, strict=True)))
+    return Stall(f"{side}-{seed}", float(slowed.mean()), float(np.mean(rate[slowed])) if slowed.any() else 1.0,
+                 len(begins), lost, 1.0 - lost / seconds)
+
+
+def measure(seconds: float = COLLAB_SECONDS,
+            variants: tuple[tuple[str, int], ...] = VARIANTS) -> list[tuple[str, Stall]]:
+    """Every bench under both human speeds: (the human speed, its ``Stall``)."""
+    return [("measured" if m else "ISO 13855", stall(seconds, side, seed, m)) for m in (False, True)
+            for side, seed in variants]
+
+
+def section(rows: list[tuple[str, Stall]], seconds: float) -> list[str]:
+    """The markdown section: one row per bench and human speed, and the mean estimate of each."""
+    lines = [BEGIN, "", "### What no choice of goal can win back (`bench/reach_stall.py`)", "",
+             f"The production operator's benches, {seconds:.0f} s each, his keypoints as played: every {STEP} s, for "
+             "every straight leg between two goals of the task, the speed the monitor allows the tool along it "
+             f"(T_r {REACTION_TIME} s, the update band, the tool alone: the most it could allow), and of all the "
+             "legs the best rate of progress (its time at the cap over its time at those speeds). Over each stretch "
+             "where no leg is at full speed the arm may stand out one move's standing part "
+             f"({STAND} s, operator absent) and loses the rest whatever goal it goes to: the estimate of the ratio "
+             "to operator-absent is 1 - that loss / the run. It takes the arm to be always on the best leg and "
+             "counts no detour, so it is an estimate of what the choice can do, not a proof.", "",
+             "| human speed | bench | share of the run no leg at full speed | best leg's rate then | stretches | "
+             "lost to every choice [s] | ratio to absent at most |", "|---|---|---:|---:|---:|---:|---:|"]
+    for speed, r in rows:
+        lines.append(f"| {speed} | {r.name} | {r.slowed_share:.2f} | {r.slowed_rate:.2f} | {r.stretches} | "
+                     f"{r.lost:.1f} | {r.estimate:.2f} |")
+    for speed in dict.fromkeys(sp for sp, _ in rows):
+        mean = float(np.mean([r.estimate for sp, r in rows if sp == speed]))
+        lines.append(f"\nMean over the benches, {speed} human speed: the ratio to absent at most {mean:.2f}.")
+    return [*lines, "", END]
+
+
+def write_section(doc: Path, lines: list[str]) -> None:
+    """Put the section into ``doc`` between its markers (appended when it has none)."""
+    write_between(doc, BEGIN, END, "\n".join(lines) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--variants", default=",".join(f"{s}:{n}" for s, n in VARIANTS), help="side:seed,...")
+    ap.add_argument("--seconds", type=float, default=COLLAB_SECONDS)
+    ap.add_argument("--doc", type=Path, help="write the section into this markdown file")
+    args = ap.parse_args(argv)
+    variants = tuple((v.split(":")[0], int(v.split(":")[1])) for v in args.variants.split(","))
+    lines = section(measure(args.seconds, variants), args.seconds)
+    if args.doc is not None:
+        write_section(args.doc, lines)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
