@@ -9,6 +9,7 @@ markdown_extensions: [tables, toc, admonition, pymdownx.superfences]
 nav:
   - Home: index.md
   - The planning contract: contract.md
+  - A cell's layout: layout.md
   - The cell: cell.md
   - Safety: safety.md
   - Working beside the operator: collaboration.md

@@ -230,10 +230,18 @@ def calibrate(frozen, x_va: np.ndarray, y_va: np.ndarray) -> float:  # noqa: ANN
         frozen.scale = 1.0  # the search's last trial is not left behind
 
 
-def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN001
-    """Write ``model`` as ONNX (dynamic batch) and return max |onnxruntime - torch| on ``x_check``."""
+def export_onnx(model, path: Path, x_check: np.ndarray, fingerprint: str | None = None) -> float:  # noqa: ANN001
+    """Write ``model`` as ONNX (dynamic batch) and return max |onnxruntime - torch| on ``x_check``.
+
+    The file carries ``fingerprint``, the layout it was trained for (``service.layout``; default:
+    the default layout's), in its metadata (``LAYOUT_KEY``): a model is refused for another layout.
+    """
+    import onnx
     import onnxruntime as ort
     import torch
+
+    from service.layout import DEFAULT_LAYOUT
+    from service.mlp import LAYOUT_KEY
 
     path.parent.mkdir(parents=True, exist_ok=True)
     dummy = torch.zeros(1, x_check.shape[1])
@@ -245,6 +253,9 @@ def export_onnx(model, path: Path, x_check: np.ndarray) -> float:  # noqa: ANN00
             model, (dummy,), str(path), input_names=["grid"], output_names=["waypoints"],
             dynamic_axes={"grid": {0: "batch"}, "waypoints": {0: "batch"}}, opset_version=OPSET, dynamo=False,
         )
+    graph = onnx.load(str(path))
+    onnx.helper.set_model_props(graph, {LAYOUT_KEY: fingerprint or DEFAULT_LAYOUT.fingerprint})
+    onnx.save(graph, str(path))
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     x_check = x_check.astype(np.float32)
     ours = np.concatenate([sess.run(None, {"grid": x_check[k : k + PREDICT_CHUNK]})[0]

@@ -7,6 +7,7 @@ import logging
 import os
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 from typing import BinaryIO, TextIO
 
 from .mlp import SHIPPED_MODEL
@@ -54,11 +55,21 @@ def _requests(data: bytes) -> Iterator[bytes]:
 
 def run_plan(args: argparse.Namespace, stdin: TextIO, stdout: TextIO) -> int:
     """``spader plan``: read requests on stdin, write one JSON response per request on stdout."""
+    layout = None
+    if args.cell:
+        from .layout import LayoutError, load
+
+        try:
+            layout = load(args.cell)
+        except LayoutError as exc:
+            sys.stderr.write(f"spader plan: --cell {exc}\n")
+            return EXIT_INVALID_INPUT
     model = None
     if not args.no_model:
         from .mlp import load_or_warn
 
-        model, _ = load_or_warn(args.model)
+        path = args.model or (layout.model_path(Path(args.cell)) if layout is not None else None) or SHIPPED_MODEL
+        model, _ = load_or_warn(path, layout)
     status = EXIT_OK
     if args.input:
         with open(args.input, "rb") as f:
@@ -66,7 +77,7 @@ def run_plan(args: argparse.Namespace, stdin: TextIO, stdout: TextIO) -> int:
     else:
         data = _read_bytes(stdin)
     for text in _requests(data):
-        response, valid = plan_json(text, model)
+        response, valid = plan_json(text, model, layout)
         if not valid:
             status = EXIT_INVALID_INPUT
         stdout.write(response.model_dump_json(exclude_none=False) + "\n")
@@ -85,8 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
         "Exit status 2 if any request was invalid input, else 0.",
     )
     p.add_argument("--input", help="read requests from this file instead of stdin")
-    p.add_argument("--model", default=str(SHIPPED_MODEL), help="waypoint model (.onnx) of the mlp planner")
+    p.add_argument("--model", help="waypoint model (.onnx) of the mlp planner (default: the layout's, or the "
+                   "shipped one)")
     p.add_argument("--no-model", action="store_true", help="plan without the learned model (auto = direct, search)")
+    p.add_argument("--cell", help="the cell's layout file (TOML, see docs/layout.md; default: the shipped cell)")
     p.set_defaults(func=run_plan)
 
     for name, (_module, text) in {**PROCESSES, **SIMULATOR_TOOLS, **TOOLS}.items():

@@ -21,6 +21,7 @@ from .core.decoding import candidates
 from .core.geometry import FloatArray
 from .core.grid import DEFAULT_GRID, Grid
 from .core.pipeline import PlanProblem, obstacle_envelope
+from .layout import DEFAULT_LAYOUT, CellLayout
 
 log = logging.getLogger(__name__)
 
@@ -29,8 +30,13 @@ log = logging.getLogger(__name__)
 SHIPPED_MODEL = Path(str(resources.files("service").joinpath("resources", "waypoints.onnx")))
 
 
+#: The ONNX metadata key of the layout a model was trained for (``service.layout``'s fingerprint); a model
+#: without it predates the key and was trained for the default layout.
+LAYOUT_KEY = "spader.layout_fingerprint"
+
+
 class ModelError(RuntimeError):
-    """The waypoint model file is missing, corrupt or of the wrong shape."""
+    """The waypoint model file is missing, corrupt, of the wrong shape, or trained for another layout."""
 
 
 class WaypointModel:
@@ -41,11 +47,21 @@ class WaypointModel:
         self.path = path
         self.grid = grid
         self._input = session.get_inputs()[0].name  # type: ignore[attr-defined]
+        meta = session.get_modelmeta().custom_metadata_map  # type: ignore[attr-defined]
+        self.fingerprint: str | None = meta.get(LAYOUT_KEY)  # None: trained before the key, for the default layout
 
     @classmethod
-    def load(cls, path: Path | str, grid: Grid = DEFAULT_GRID, threads: int = 1) -> WaypointModel:
-        """Open ``path`` and check it on a zero input; raises ``ModelError`` with the reason."""
+    def load(cls, path: Path | str, grid: Grid = DEFAULT_GRID, threads: int = 1,
+             layout: CellLayout | None = None) -> WaypointModel:
+        """Open ``path`` and check it on a zero input; raises ``ModelError`` with the reason.
+
+        With ``layout`` (its grid then replaces ``grid``), the model must have been trained for it:
+        the fingerprint it carries (or the default layout's, for a model without one) is the layout's.
+        """
         import onnxruntime as ort
+
+        if layout is not None:
+            grid = layout.grid
 
         path = Path(path)
         if not path.is_file():
@@ -60,6 +76,11 @@ class WaypointModel:
         except Exception as exc:  # onnxruntime raises several private exception types
             raise ModelError(f"model file {path} is not a valid ONNX model: {exc}") from exc
         model = cls(session, path, grid)
+        if layout is not None:
+            trained = model.fingerprint or DEFAULT_LAYOUT.fingerprint
+            if trained != layout.fingerprint:
+                raise ModelError(f"model file {path} was trained for the layout {trained}, not for this one "
+                                 f"({layout.fingerprint}): it needs a model trained for its layout")
         try:
             out = model.scores(np.zeros((1, grid.size), np.float32))
         except Exception as exc:
@@ -83,12 +104,15 @@ class WaypointModel:
         return candidates(self.scores(x[None, :])[0], problem.goal, self.grid)
 
 
-def load_or_warn(path: Path | str | None) -> tuple[WaypointModel | None, str]:
-    """The model at ``path``, or None and the reason (logged as a warning): ``auto`` then plans by search."""
+def load_or_warn(path: Path | str | None, layout: CellLayout | None = None) -> tuple[WaypointModel | None, str]:
+    """The model at ``path`` (for ``layout``), or None and the reason (logged as a warning).
+
+    Without it ``auto`` plans by the straight move and the search.
+    """
     if path is None:
         return None, "no model configured"
     try:
-        return WaypointModel.load(path), ""
+        return WaypointModel.load(path, layout=layout), ""
     except ModelError as exc:
         log.warning("%s; the auto planner falls back to search", exc)
         return None, str(exc)

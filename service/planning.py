@@ -8,13 +8,15 @@ import numpy as np
 from pydantic import ValidationError
 
 from .core.envelope import build_envelope
+from .core.grid import DEFAULT_GRID, Grid
 from .core.parts import Part, Payload
 from .core.pipeline import PlanProblem, PlanResult, PlanStatus, WaypointProposer, plan
+from .layout import CellLayout
 from .schema import PlanRequest, PlanResponse, Segment, describe_validation_error
 
 
-def problem_from_request(req: PlanRequest) -> PlanProblem:
-    """The core problem of a validated request."""
+def problem_from_request(req: PlanRequest, grid: Grid = DEFAULT_GRID) -> PlanProblem:
+    """The core problem of a validated request, in ``grid`` (a layout's; default: the shipped cell's)."""
     human = req.human
     sigma: dict[str, float] | None = dict(human.sigma.items()) if human is not None and human.sigma else None
     envelope = build_envelope(human.keypoints(), sigma) if human is not None else build_envelope(None)
@@ -30,6 +32,7 @@ def problem_from_request(req: PlanRequest) -> PlanProblem:
         part_clearance=req.part_clearance,
         payload=None if req.payload is None else Payload(np.asarray(req.payload.size, float),
                                                          np.asarray(req.payload.offset, float)),
+        grid=grid,
     )
 
 
@@ -62,9 +65,11 @@ def response_from_result(result: PlanResult, sample_period: float) -> PlanRespon
     )
 
 
-def plan_request(req: PlanRequest, proposer: WaypointProposer | None = None) -> PlanResponse:
-    """Plan one validated request."""
-    return response_from_result(plan(problem_from_request(req), req.planner, proposer), req.sample_period)
+def plan_request(req: PlanRequest, proposer: WaypointProposer | None = None,
+                 layout: CellLayout | None = None) -> PlanResponse:
+    """Plan one validated request (in ``layout``'s grid, when given)."""
+    problem = problem_from_request(req, DEFAULT_GRID if layout is None else layout.grid)
+    return response_from_result(plan(problem, req.planner, proposer), req.sample_period)
 
 
 def invalid(error: str) -> PlanResponse:
@@ -120,8 +125,11 @@ def plan_json_document(text: str | bytes) -> bool:
     return problem is None
 
 
-def plan_json(text: str | bytes, proposer: WaypointProposer | None = None) -> tuple[PlanResponse, bool]:
+def plan_json(text: str | bytes, proposer: WaypointProposer | None = None,
+              layout: CellLayout | None = None) -> tuple[PlanResponse, bool]:
     """Parse, validate and plan one JSON request; returns the response and whether the input was valid.
+
+    With ``layout``, the request's box is the layout's, and a goal in a cell out of reach is invalid.
 
     Whatever ``text`` holds, it gets one response: bad UTF-8, deep nesting, a huge line or a
     number out of range is invalid input naming ``request``.
@@ -132,7 +140,7 @@ def plan_json(text: str | bytes, proposer: WaypointProposer | None = None) -> tu
     if not isinstance(data, dict):
         return invalid("request: must be a JSON object"), False
     try:
-        req = PlanRequest.model_validate(data)
+        req = PlanRequest.model_validate(data, context={"layout": layout})
     except ValidationError as exc:
         return invalid(describe_validation_error(exc)), False
-    return plan_request(req, proposer), True
+    return plan_request(req, proposer, layout), True

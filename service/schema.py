@@ -15,6 +15,7 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -169,12 +170,27 @@ class PlanRequest(BaseModel):
 
     @field_validator("start", "goal")
     @classmethod
-    def _inside_box(cls, v: list[float]) -> list[float]:
-        lo, hi = DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi
-        for axis, x, a, b in zip("xyz", v, lo, hi, strict=True):
-            if not a <= x <= b:
-                raise ValueError(f"{axis} = {x} m is outside the workspace box [{a:.3f}, {b:.3f}] m")
+    def _inside_box(cls, v: list[float], info: ValidationInfo) -> list[float]:
+        """In the workspace box: the default one, or that of the layout in the validation's context (``layout``).
+
+        In a layout, a goal in a cell out of the arm's reach is refused too.
+        """
+        layout = (info.context or {}).get("layout")
+        if layout is None:
+            return _in_box(v, DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
+        _in_box(v, layout.grid.box_lo, layout.grid.box_hi)
+        if info.field_name == "goal" and layout.grid.blocked_mask[layout.grid.flat_index(layout.grid.cell_of(
+                np.asarray(v, float)))]:
+            raise ValueError("lies in a cell whose centre is out of the arm's reach (blocked in the layout's grid)")
         return v
+
+
+def _in_box(v: list[float], lo: np.ndarray, hi: np.ndarray) -> list[float]:
+    """``v`` [m], or ValueError naming the axis outside the box [``lo``, ``hi``] [m]."""
+    for axis, x, a, b in zip("xyz", v, lo, hi, strict=True):
+        if not a <= x <= b:
+            raise ValueError(f"{axis} = {x} m is outside the workspace box [{a:.3f}, {b:.3f}] m")
+    return v
 
 
 class Segment(BaseModel):
@@ -272,7 +288,7 @@ MAX_ALTERNATIVES = 16  # goals a move may offer [-]
 
 def _move_goal(v: list[float]) -> list[float]:
     """A goal of a move: inside the box and within the arm's reach."""
-    v = PlanRequest._inside_box(v)
+    v = _in_box(v, DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
     short = reach_shortfall(np.array(v, dtype=float))
     if short > 0.0:
         raise ValueError(f"is out of the arm's reach within its joint limits (by {short:.3f} m)")

@@ -7,7 +7,8 @@ is cell (1, 1, 5) and the box spans 0.05..0.55 m on each axis.
 Encoding (paper Fig. 3, Fig. 4), flattened in C order over (i, j, k) (k fastest):
 input start 0.5, goal -0.5, obstacle 1, free 0; output waypoint 1, else -1.
 A cell is an obstacle when its centre lies inside the human envelope inflated by the
-clearance. The grid only informs planners: safety comes from continuous verification.
+clearance, or when it is ``blocked`` (a layout's cells whose centre the arm cannot reach:
+``service.layout``). The grid only informs planners: safety comes from continuous verification.
 """
 
 from __future__ import annotations
@@ -34,7 +35,9 @@ class Grid:
     shape: tuple[int, int, int] = (5, 5, 5)
     pitch: float = 0.1
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    blocked: tuple[int, ...] = ()  # flat indices of cells that are always obstacles
     _centres: FloatArray = field(init=False, repr=False, compare=False)
+    _blocked: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if any(n < 1 for n in self.shape):
@@ -44,6 +47,12 @@ class Grid:
         idx = np.stack(np.meshgrid(*(np.arange(1, n + 1) for n in self.shape), indexing="ij"), axis=-1)
         centres = np.asarray(self.origin) + self.pitch * idx.reshape(-1, 3)
         object.__setattr__(self, "_centres", centres)
+        mask = np.zeros(len(centres), dtype=bool)
+        if self.blocked:
+            if min(self.blocked) < 0 or max(self.blocked) >= len(centres):
+                raise ValueError(f"grid.blocked: cell indices must be in [0, {len(centres)})")
+            mask[list(self.blocked)] = True
+        object.__setattr__(self, "_blocked", mask)
 
     @property
     def size(self) -> int:
@@ -59,6 +68,11 @@ class Grid:
     def box_hi(self) -> FloatArray:
         """Upper corner [m] of the workspace box."""
         return np.asarray(self.origin) + (np.asarray(self.shape) + 0.5) * self.pitch
+
+    @property
+    def blocked_mask(self) -> np.ndarray:
+        """Boolean (size,) mask of the blocked cells."""
+        return self._blocked.copy()
 
     @property
     def centres(self) -> FloatArray:
@@ -85,8 +99,8 @@ class Grid:
         return np.asarray(self.origin) + self.pitch * np.asarray(ijk, dtype=float)
 
     def obstacle_mask(self, envelope: Envelope, clearance: float) -> np.ndarray:
-        """Boolean (size,) mask of cells whose centre is inside the envelope inflated by ``clearance``."""
-        return np.asarray(envelope.distance(self.centres) < clearance)
+        """Boolean (size,) mask of cells whose centre is inside the envelope inflated by ``clearance``, or blocked."""
+        return np.asarray(envelope.distance(self.centres) < clearance) | self._blocked
 
     def encode(self, start: FloatArray, goal: FloatArray, envelope: Envelope, clearance: float) -> FloatArray:
         """The network input of paper Fig. 3: obstacle 1, free 0, then start 0.5 and goal -0.5 on top."""

@@ -58,3 +58,23 @@ def test_onnx_parity_on_export(tmp_path):
     loaded = WaypointModel.load(tmp_path / "m.onnx")
     with torch.no_grad():
         np.testing.assert_allclose(loaded.scores(x), net(torch.from_numpy(x)).numpy(), atol=1e-5)
+
+
+def test_an_exported_model_carries_its_layout_and_is_refused_for_another(tmp_path):
+    import torch
+
+    from models.train import build_mlp, export_onnx
+    from service.layout import DEFAULT_LAYOUT, CellLayout, Workspace
+    from service.mlp import ModelError
+
+    torch.manual_seed(0)
+    x = np.zeros((4, 125), np.float32)
+    export_onnx(build_mlp((8,)).eval(), tmp_path / "m.onnx", x)
+    assert WaypointModel.load(tmp_path / "m.onnx").fingerprint == DEFAULT_LAYOUT.fingerprint
+    assert WaypointModel.load(tmp_path / "m.onnx", layout=DEFAULT_LAYOUT).grid.size == 125
+    other = CellLayout(workspace=Workspace(lower=(0.05, 0.05, 0.05), upper=(0.55, 0.55, 0.45), cell=0.1))
+    export_onnx(build_mlp((8,)).eval(), tmp_path / "o.onnx", x, fingerprint=other.fingerprint)
+    with pytest.raises(ModelError, match=f"trained for the layout {other.fingerprint}, not for this one"):
+        WaypointModel.load(tmp_path / "o.onnx", layout=DEFAULT_LAYOUT)
+    with pytest.raises(ModelError, match=f"trained for the layout {DEFAULT_LAYOUT.fingerprint}"):
+        WaypointModel.load(tmp_path / "m.onnx", layout=other)

@@ -87,3 +87,9 @@ def test_the_network_sees_the_cells_a_part_will_occupy_during_the_move():
     track = [DEFAULT_GRID.flat_index(DEFAULT_GRID.cell_of(part.center_at(t))) for t in (0.0, 1.0, 2.0, 3.0)]
     assert all(seen[0][i] == OBSTACLE_VALUE for i in track)
     assert not np.any(seen[1] == OBSTACLE_VALUE)
+
+
+def test_the_shipped_model_is_the_default_layout_s():
+    from service.layout import DEFAULT_LAYOUT
+    model = WaypointModel.load(SHIPPED_MODEL, layout=DEFAULT_LAYOUT)  # it predates the key: the default layout's
+    assert model.fingerprint in (None, DEFAULT_LAYOUT.fingerprint)
