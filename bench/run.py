@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import collab, headline, parts, reach_stall, reaction
+from bench import collab, headline, labelling, parts, reach_stall, reaction
 from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
 from bench.soak import BEGIN as SOAK_BEGIN
@@ -255,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reaction-probes", type=int, default=100, help="update-to-tag samples per configuration")
     ap.add_argument("--collab-seconds", type=float, default=collab.COLLAB_SECONDS,
                     help="length of each collaborative run (0: skip the collaborative-throughput section)")
+    ap.add_argument("--label-samples", type=int, default=labelling.SAMPLES,
+                    help="samples labelled at each worker count on Ray (0: skip the labelling section)")
     ap.add_argument("--parts-seconds", type=float, default=parts.PARTS_SECONDS,
                     help="length of each production run with parts (0: skip the parts section)")
     a = ap.parse_args(argv)
@@ -284,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.parts_seconds > 0:  # production with the conveyor, pick and place, beside the baseline (bench.parts)
         lines = parts.section(parts.measure(a.parts_seconds), a.parts_seconds)
         parts.write_section(a.out, lines)
+        print("\n".join(lines))
+    if a.label_samples > 0:  # labelling on Ray at 1 and 2 workers, and the projection (bench.labelling)
+        lines = labelling.section(labelling.measure(a.label_samples), a.label_samples)
+        labelling.write_section(a.out, lines)
         print("\n".join(lines))
     headline.write(a.out.parent.parent / "README.md")  # the README's headline table, from these runs
     return 0

@@ -61,12 +61,17 @@ def make_sample(seed: int, index: int, grid: Grid = DEFAULT_GRID, clearance: flo
     """Sample ``index`` of the data set of ``seed``: drawn until it is labelled and verified."""
     rng = np.random.default_rng([seed, index])
     rejected: Counter[str] = Counter()
+    blocked = grid.blocked_mask
     for _ in range(MAX_TRIES):
         human = sample_operator(rng, grid)
         env = build_envelope(human)
         start, goal = _point(rng, grid), _point(rng, grid)
         if np.linalg.norm(goal - start) < MIN_MOVE or grid.cell_of(start) == grid.cell_of(goal):
             rejected["too_short"] += 1  # the encoding needs start and goal in different cells
+            continue
+        if grid.blocked and (blocked[grid.flat_index(grid.cell_of(start))] or
+                             blocked[grid.flat_index(grid.cell_of(goal))]):
+            rejected["out_of_reach"] += 1  # a layout's cell whose centre the arm cannot reach
             continue
         if float(env.distance(start)) < clearance or float(env.distance(goal)) < clearance:
             rejected["end_in_envelope"] += 1

@@ -30,6 +30,7 @@ SIMULATOR_TOOLS = {
 TOOLS = {
     "dataset": ("models.dataset", "generate the labelled waypoint data set (.npz and its card)"),
     "train": ("models.train", "train the MLPs (and --sets, the set network), report, export ONNX (train extra)"),
+    "label": ("models.labelling", "label a layout's data set on Ray: deterministic, resumable (train extra)"),
 }
 EXIT_OK = 0
 EXIT_INVALID_INPUT = 2

@@ -49,7 +49,7 @@ def _env(tmp: Path) -> dict[str, str]:
 
 def test_the_runtime_has_no_simulator_and_fits_its_size(runtime_venv: Path) -> None:
     py = str(runtime_venv / "bin" / "python")
-    for absent in ("pybullet", "matplotlib", "scipy", "torch"):
+    for absent in ("pybullet", "matplotlib", "scipy", "torch", "ray"):
         r = subprocess.run([py, "-c", f"import {absent}"], capture_output=True, text=True, cwd="/")
         assert r.returncode != 0, f"{absent} is installed with the runtime"
     size = _venv_size_mb(runtime_venv)
