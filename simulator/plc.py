@@ -434,6 +434,20 @@ def _program_ended(task: asyncio.Task) -> None:
         log.info("the production program is done: %d jobs", len(task.result()))
 
 
+def guard_of(layout_file: Path) -> dict:
+    """The PLC's guard settings (box, speed cap) from a layout file's own ``[plc]`` section.
+
+    Never the workspace the planner plans in: a guard does not read the field it guards (the
+    layout checks that the two agree). ``ValueError`` naming the problem when it has no such section.
+    """
+    from service.layout import load as load_layout
+
+    layout = load_layout(layout_file)
+    if layout.plc is None:
+        raise ValueError(f"--cell {layout_file}: it has no [plc] section; the PLC's guard limits are its own settings")
+    return {"box_lo": layout.plc.box_lower, "box_hi": layout.plc.box_upper, "speed_cap": layout.plc.speed_cap}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``spader plc``."""
     p = argparse.ArgumentParser(prog="spader plc", description=__doc__,
@@ -453,8 +467,15 @@ def main(argv: list[str] | None = None) -> int:
                    "in the layout's slots, through the job table")
     p.add_argument("--duration", type=float, help="with --pick-place: how long the program runs [s]")
     p.add_argument("--gui", action="store_true")
+    p.add_argument("--cell", type=Path, help="the cell's layout file: the guard's box and speed cap from its [plc] "
+                   "section (docs/layout.md)")
     a = p.parse_args(argv)
     over: dict = {}
+    if a.cell is not None:
+        try:
+            over.update(guard_of(a.cell))
+        except ValueError as exc:
+            p.error(str(exc))
     for key in ("gateway_port", "scenario", "operator", "t0", "t0_file", "record", "task", "jobs_log", "belt",
                 "duration"):
         if getattr(a, key) is not None:

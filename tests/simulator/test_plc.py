@@ -294,3 +294,16 @@ def test_a_setpoint_block_is_applied_once_per_command_sequence():
         assert plc.applied_seq == 8 and np.allclose(plc.target, [0.2, 0.1, 0.5])
     finally:
         plc.world.close()
+
+
+def test_the_guard_of_a_layout_is_its_own_plc_section(tmp_path):
+    from simulator.plc import guard_of
+    from tests.service.test_layout import TODAY, WIDE
+    (tmp_path / "wide.toml").write_text(WIDE)
+    guard = guard_of(tmp_path / "wide.toml")
+    assert guard == {"box_lo": (-0.1, -0.1, 0.05), "box_hi": (0.7, 0.5, 0.55), "speed_cap": 0.25}
+    s = PlcSettings(**guard)
+    assert s.box_lo == (-0.1, -0.1, 0.05) and s.speed_cap == 0.25
+    (tmp_path / "today.toml").write_text(TODAY)
+    with pytest.raises(ValueError, match=r"no \[plc\] section"):
+        guard_of(tmp_path / "today.toml")
