@@ -22,6 +22,7 @@ import hashlib
 import io
 import json
 import os
+import socket
 import sys
 import time
 import zipfile
@@ -91,6 +92,7 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     driver = 0.0  # the driver's time taking the results and writing the chunks [s]
     if todo:
         if address is not None:
+            _reachable(address)
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
@@ -132,6 +134,18 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
                                        "blocked": len(layout.grid.blocked)}}
     _write_atomic(out / "dataset.card.json", json.dumps(card, indent=2) + "\n")
     return card
+
+
+def _reachable(address: str, timeout: float = 5.0) -> None:
+    """``ValueError`` naming ``address`` when no server answers at its host and port (Ray itself waits minutes)."""
+    if address in ("auto", "local"):
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout):
+            pass
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"--ray-address {address}: no Ray cluster answers there ({exc})") from None
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> str:

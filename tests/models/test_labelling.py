@@ -67,3 +67,15 @@ def test_a_layout_s_data_set_is_in_its_grid_with_no_end_out_of_reach(tmp_path):
     assert np.all(data["inputs"][:, blocked] == 1.0)  # an obstacle to the network
     assert json.loads((tmp_path / "wide" / "dataset.card.json").read_text())["sha256"] == card["sha256"]
     assert chunk_path(tmp_path / "wide", 1).exists()
+
+
+def test_a_ray_address_where_nothing_answers_is_an_error_naming_it(tmp_path, capsys):
+    import socket
+
+    from models.labelling import main
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["--out", str(tmp_path / "x"), "--samples", "10", "--ray-address", f"127.0.0.1:{port}",
+                 "--no-progress"]) == 2
+    assert f"--ray-address 127.0.0.1:{port}: no Ray cluster answers there" in capsys.readouterr().err
