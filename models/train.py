@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from service.core.decoding import decode
 from service.core.envelope import build_envelope
-from service.core.grid import DEFAULT_GRID, GOAL_VALUE, OBSTACLE_VALUE, START_VALUE
+from service.core.grid import DEFAULT_GRID, GOAL_VALUE, OBSTACLE_VALUE, START_VALUE, Grid
 from service.core.pipeline import PlanProblem, plan, realise
 
 from .dataset import scenarios
@@ -106,10 +106,13 @@ def build_mlp(hidden: tuple[int, ...], n: int = DEFAULT_GRID.size):  # noqa: ANN
 
 
 def symmetries(a: np.ndarray, shape: tuple[int, int, int] = DEFAULT_GRID.shape) -> np.ndarray:
-    """The 8 images of flat grids ``a`` (n, size) under the z-preserving symmetries of the cell."""
+    """The images of flat grids ``a`` (n, size) under the z-preserving symmetries of the box.
+
+    Eight for a box as wide as it is deep (x and y swapped, mirrored), four (the mirrors) for another.
+    """
     g = a.reshape(-1, *shape)
     out = []
-    for swap in (False, True):
+    for swap in (False, True) if shape[0] == shape[1] else (False,):
         b = g.transpose(0, 2, 1, 3) if swap else g
         for fx in (False, True):
             for fy in (False, True):
@@ -167,17 +170,19 @@ def _optimise(model, name: str, n_train: int, batch_loss, x_va, y_va, seed, epoc
     return done
 
 
-def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=LEARNING_RATE, batch=BATCH):  # noqa: ANN001, ANN201
-    """Train one MLP structure on the symmetry-grown split (binary cross-entropy on the logits).
+def fit(hidden, x_tr, y_tr, x_va, y_va, seed, epochs, patience, lr=LEARNING_RATE, batch=BATCH,  # noqa: ANN001, ANN201
+        grid: Grid = DEFAULT_GRID):
+    """Train one MLP structure for ``grid`` on the symmetry-grown split (binary cross-entropy on the logits).
 
     Returns the best model and its epochs.
     """
     import torch
 
     torch.manual_seed(seed)
-    model = build_mlp(hidden)
+    model = build_mlp(hidden, grid.size)
     logits = model[:-1]
-    xt, yt = torch.from_numpy(symmetries(x_tr)), torch.from_numpy((symmetries(y_tr) + 1) / 2)
+    xt, yt = (torch.from_numpy(symmetries(x_tr, grid.shape)),
+              torch.from_numpy((symmetries(y_tr, grid.shape) + 1) / 2))
     bce = torch.nn.BCEWithLogitsLoss()
     name = "-".join(map(str, hidden))
     done = _optimise(model, name, len(xt), lambda idx: bce(logits(xt[idx]), yt[idx]), x_va, y_va, seed, epochs,
@@ -287,13 +292,14 @@ def onnx_latency_us(path: Path, x: np.ndarray, repeats: int = 300) -> float:
     return float(np.median(t) * 1e6)
 
 
-def planner_metrics(pred: np.ndarray, scen: list[dict], search_len: list[float | None]) -> tuple[float, float, float]:
-    """First-choice validity, mlp success and mean path length / search's, over the scenarios."""
+def planner_metrics(pred: np.ndarray, scen: list[dict], search_len: list[float | None],
+                    grid: Grid = DEFAULT_GRID) -> tuple[float, float, float]:
+    """First-choice validity, mlp success and mean path length / search's, over the scenarios (in ``grid``)."""
     first_ok = success = 0
     ratios = []
     for s, scores, slen in zip(scen, pred, search_len, strict=True):
-        problem = PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"]))
-        cands = decode(scores, problem.goal, DEFAULT_GRID)
+        problem = PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"]), grid=grid)
+        cands = decode(scores, problem.goal, grid)
         for rank, cand in enumerate(cands):
             r = realise(problem, cand)
             if r is not None:
@@ -306,11 +312,11 @@ def planner_metrics(pred: np.ndarray, scen: list[dict], search_len: list[float |
     return first_ok / n, success / n, float(np.mean(ratios)) if ratios else float("nan")
 
 
-def search_lengths(scen: list[dict]) -> list[float | None]:
-    """Path length [m] of the search planner (auto without a model) for each scenario."""
+def search_lengths(scen: list[dict], grid: Grid = DEFAULT_GRID) -> list[float | None]:
+    """Path length [m] of the search planner (auto without a model) for each scenario (in ``grid``)."""
     out: list[float | None] = []
     for s in tqdm(scen, desc="search reference", unit="plan"):
-        r = plan(PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"])))
+        r = plan(PlanProblem(np.array(s["start"]), np.array(s["goal"]), build_envelope(s["human"]), grid=grid))
         out.append(r.path_length if r.ok else None)
     return out
 
@@ -335,6 +341,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-limit", type=int, default=1000, help="test samples planned for the validity metrics")
     p.add_argument("--ship", type=Path, default=None, help="copy the chosen model to this .onnx path")
+    p.add_argument("--cell", type=Path, help="the layout the data set was labelled for (spader label; default: the "
+                   "shipped cell): its grid, and its fingerprint in the exported models")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -343,13 +351,27 @@ def run(args: argparse.Namespace) -> int:
         import torch
     except ImportError as exc:  # pragma: no cover - depends on the extra
         raise SystemExit("spader train needs the train extra: pip install -e '.[train]'") from exc
+    from service.layout import DEFAULT_LAYOUT, LayoutError
+    from service.layout import load as load_layout
+
+    try:
+        layout = load_layout(args.cell) if args.cell else DEFAULT_LAYOUT
+    except LayoutError as exc:
+        raise SystemExit(f"spader train: --cell {exc}") from None
+    grid = layout.grid
+    if args.sets and layout.fingerprint != DEFAULT_LAYOUT.fingerprint:
+        raise SystemExit("spader train: --sets: the waypoint-set network is built for the shipped 5x5x5 cell only, "
+                         "so far; train the MLP structures for this layout")
     torch.set_num_threads(max(1, torch.get_num_threads()))
     data = dict(np.load(args.data))
     x, y = data["inputs"].astype(np.float32), data["targets"].astype(np.float32)
+    if x.shape[1] != grid.size:
+        raise SystemExit(f"spader train: {args.data} has {x.shape[1]} inputs a sample, the layout's grid "
+                         f"{grid.size} cells: label it for that layout (spader label)")
     tr, va, te = split(len(x), args.seed)
     scen_all = scenarios(data)
     scen = [scen_all[k] for k in te[: args.eval_limit]]
-    slen = search_lengths(scen)
+    slen = search_lengths(scen, grid)
     structures = [] if args.only else list(PAPER_STRUCTURES)
     structures += [tuple(int(v) for v in h.split(",")) for h in args.hidden]
     rows: list[Metrics] = []
@@ -360,13 +382,13 @@ def run(args: argparse.Namespace) -> int:
             classes = label_classes(data["cells"], data["n_waypoints"])
             model, epochs, size = fit_sets(x[tr], classes[tr], x[va], y[va], args.seed, args.epochs, args.patience)
         else:
-            model, epochs = fit(hidden, x[tr], y[tr], x[va], y[va], args.seed, args.epochs, args.patience)
+            model, epochs = fit(hidden, x[tr], y[tr], x[va], y[va], args.seed, args.epochs, args.patience, grid=grid)
             size = sum(p.numel() for p in model.parameters())
         pred = predict(model, x[te])
         r, mse, hit = regression_metrics(pred, y[te])
-        first, success, ratio = planner_metrics(pred[: len(scen)], scen, slen)
+        first, success, ratio = planner_metrics(pred[: len(scen)], scen, slen, grid)
         path = args.out / f"mlp-{name}.onnx"
-        parity = export_onnx(model, path, x[te])
+        parity = export_onnx(model, path, x[te], layout.fingerprint)
         torch.save(model.state_dict(), path.with_suffix(".pt"))  # the trained tables (the scale is in the report)
         rows.append(Metrics(name, size, epochs, r, mse, hit, first, success, ratio, onnx_latency_us(path, x[te]),
                             len(scen), float(getattr(model, "scale", 1.0))))
@@ -376,6 +398,8 @@ def run(args: argparse.Namespace) -> int:
         "data": str(args.data),
         "samples": {"train": len(tr), "validation": len(va), "test": len(te)},
         "seed": args.seed,
+        "layout_fingerprint": layout.fingerprint,
+        "grid": {"shape": list(grid.shape), "pitch_m": grid.pitch, "blocked": len(grid.blocked)},
         "chosen": chosen.structure,
         "onnx_parity_max_abs": models[chosen.structure][1],
         "opset": OPSET,
