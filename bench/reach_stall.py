@@ -22,6 +22,7 @@ the speed, is not counted: this is an estimate of what the choice of goal can do
 from __future__ import annotations
 
 import argparse
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,19 +32,44 @@ from bench.doc import write_between
 from service.core.envelope import build_envelope
 from service.core.kinematics import LINK_RADII
 from service.core.ssm import CREEP_SPEED, allowed_speeds
+from service.core.trajectory import MAX_SPEED_CAP
 from service.settings import Settings
 from simulator.scenarios import COLLAB_SECONDS, production
 
 STEP = 0.05  # [s]
 LEG_SAMPLES = 9  # points along each leg [-]
-REACTION_TIME = 0.048  # T_r: the production runs' median (docs/benchmarks.md) [s]
-UPDATE_INTERVAL = 0.015  # the human updates' p99 interval in those runs: the update band [s]
-SPEED_CAP = 0.25  # [m/s]
 SLOWED = 0.99  # a rate under this is slowed [-]
-STAND = 0.49  # the standing part of a move, operator absent: (90 s - the moves' 70.5 s) / 40 moves [s]
 KEYPOINTS = ("head", "left_wrist", "right_wrist")
 VARIANTS = (("y+", 1), ("x+", 2), ("x-", 3), ("y+", 4))  # bench.collab's production benches
 BEGIN, END = "<!-- reach-stall:begin -->", "<!-- reach-stall:end -->"
+
+
+@dataclass(frozen=True)
+class Floor:
+    """What the estimate takes from the benchmark's runs: the monitor's T_r and update interval, the standing time.
+
+    The defaults are the production runs of the ``make bench`` of 2026-12-24 (SPADER, any order: T_r
+    0.048 s, the updates' p99 interval 0.015 s; operator absent, any order: 90 s less the 40 moves'
+    70.5 s, over 40); ``from_collab`` takes them from the runs just made.
+    """
+
+    reaction_time: float = 0.048  # [s]
+    update_interval: float = 0.015  # [s]
+    stand: float = 0.49  # the standing part of a move (its dwell and its start), operator absent [s]
+
+    @classmethod
+    def from_collab(cls, production: dict[str, dict[str, dict]]) -> Floor:
+        """From ``bench.collab``'s production reports (bench -> policy key -> report): the medians over the benches."""
+        absent = [r["absent-any"] for r in production.values() if "absent-any" in r]
+        spader = [r["spader-any"]["reaction_time_s"] for r in production.values()
+                  if r.get("spader-any", {}).get("reaction_time_s")]
+        if not absent or not spader:
+            return cls()
+        stand = [(r["task_seconds"] - sum(m["seconds"] for m in r["moves"])) / len(r["moves"]) for r in absent
+                 if r["moves"]]
+        return cls(float(np.median([t["reaction_time"] for t in spader])),
+                   float(np.median([t["update_interval"] for t in spader])),
+                   float(np.median(stand)) if stand else cls.stand)
 
 
 @dataclass(frozen=True)
@@ -58,7 +84,8 @@ class Stall:
     estimate: float  # of the ratio to operator-absent, at most [-]
 
 
-def progress(seconds: float, side: str, seed: int, measured: bool, settings: Settings | None = None) -> np.ndarray:
+def progress(seconds: float, side: str, seed: int, measured: bool, floor: Floor = Floor(),
+             settings: Settings | None = None) -> np.ndarray:
     """Per ``STEP`` of the bench's run: the best rate [0, 1] of progress of any leg between the task's goals.
 
     A leg's rate: its time at the speed cap over its time at the speeds the monitor allows along it
@@ -84,14 +111,15 @@ def progress(seconds: float, side: str, seed: int, measured: bool, settings: Set
         d = np.asarray(env.distance(points), float) - float(LINK_RADII[-1])
         if measured and previous is not None:  # the monitor's: the fastest keypoint's speed directed at the arm
             speed = float(np.max(_directed_speed(pose, previous, points)))
-            band = (speed + p.human_acceleration * UPDATE_INTERVAL) * UPDATE_INTERVAL
-            v = allowed_speeds(d - band, REACTION_TIME, s.sensing_uncertainty, p, measured_speed=speed)
+            band = (speed + p.human_acceleration * floor.update_interval) * floor.update_interval
+            v = allowed_speeds(d - band, floor.reaction_time, s.sensing_uncertainty, p, measured_speed=speed)
         else:
-            v = allowed_speeds(d - p.human_speed_near * UPDATE_INTERVAL, REACTION_TIME, s.sensing_uncertainty, p)
-        v = np.minimum(v.reshape(len(i), LEG_SAMPLES), SPEED_CAP)
+            v = allowed_speeds(d - p.human_speed_near * floor.update_interval, floor.reaction_time,
+                               s.sensing_uncertainty, p)
+        v = np.minimum(v.reshape(len(i), LEG_SAMPLES), MAX_SPEED_CAP)
         with np.errstate(divide="ignore"):
             slowed = np.where(np.any(v < CREEP_SPEED, axis=1), np.inf, np.mean(1.0 / v, axis=1)) * length
-        out[n] = float(np.max(length / SPEED_CAP / slowed))
+        out[n] = float(np.max(length / MAX_SPEED_CAP / slowed))
         previous = pose
     return out
 
@@ -106,36 +134,37 @@ def _directed_speed(pose: dict, previous: dict, points: np.ndarray) -> np.ndarra
     return best
 
 
-def stall(seconds: float, side: str, seed: int, measured: bool) -> Stall:
+def stall(seconds: float, side: str, seed: int, measured: bool, floor: Floor = Floor()) -> Stall:
     """The bench's stalled stretches and the estimate they give."""
-    rate = progress(seconds, side, seed, measured)
+    rate = progress(seconds, side, seed, measured, floor)
     slowed = rate < SLOWED
     edges = np.diff(np.concatenate([[0], slowed.astype(int), [0]]))
     begins, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    lost = float(sum(max(float(np.sum(1.0 - rate[b:e])) * STEP - STAND, 0.0)
+    lost = float(sum(max(float(np.sum(1.0 - rate[b:e])) * STEP - floor.stand, 0.0)
                      for b, e in zip(begins, ends, strict=True)))
     return Stall(f"{side}-{seed}", float(slowed.mean()), float(np.mean(rate[slowed])) if slowed.any() else 1.0,
                  len(begins), lost, 1.0 - lost / seconds)
 
 
-def measure(seconds: float = COLLAB_SECONDS,
-            variants: tuple[tuple[str, int], ...] = VARIANTS) -> list[tuple[str, Stall]]:
+def measure(seconds: float = COLLAB_SECONDS, variants: tuple[tuple[str, int], ...] = VARIANTS,
+            floor: Floor = Floor()) -> list[tuple[str, Stall]]:
     """Every bench under both human speeds: (the human speed, its ``Stall``)."""
-    return [("measured" if m else "ISO 13855", stall(seconds, side, seed, m)) for m in (False, True)
+    return [("measured" if m else "ISO 13855", stall(seconds, side, seed, m, floor)) for m in (False, True)
             for side, seed in variants]
 
 
-def section(rows: list[tuple[str, Stall]], seconds: float) -> list[str]:
+def section(rows: list[tuple[str, Stall]], seconds: float, floor: Floor = Floor()) -> list[str]:
     """The markdown section: one row per bench and human speed, and the mean estimate of each."""
     lines = [BEGIN, "", "### What no choice of goal can win back (`bench/reach_stall.py`)", "",
              f"The production operator's benches, {seconds:.0f} s each, his keypoints as played: every {STEP} s, for "
              "every straight leg between two goals of the task, the speed the monitor allows the tool along it "
-             f"(T_r {REACTION_TIME} s, the update band, the tool alone: the most it could allow), and of all the "
+             f"(T_r {floor.reaction_time:.3f} s and the update band of {floor.update_interval:.3f} s of the production "
+             "runs, SPADER with any order; the tool alone: the most it could allow), and of all the "
              "legs the best rate of progress (its time at the cap over its time at those speeds). Over each stretch "
              "where no leg is at full speed the arm may stand out one move's standing part "
-             f"({STAND} s, operator absent) and loses the rest whatever goal it goes to: the estimate of the ratio "
-             "to operator-absent is 1 - that loss / the run. It takes the arm to be always on the best leg and "
-             "counts no detour, so it is an estimate of what the choice can do, not a proof.", "",
+             f"({floor.stand:.2f} s, the operator-absent runs) and loses the rest whatever goal it goes to: the "
+             "estimate of the ratio to operator-absent is 1 - that loss / the run. It takes the arm to be always on "
+             "the best leg and counts no detour, so it is an estimate of what the choice can do, not a proof.", "",
              "| human speed | bench | share of the run no leg at full speed | best leg's rate then | stretches | "
              "lost to every choice [s] | ratio to absent at most |", "|---|---|---:|---:|---:|---:|---:|"]
     for speed, r in rows:
@@ -157,9 +186,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default=",".join(f"{s}:{n}" for s, n in VARIANTS), help="side:seed,...")
     ap.add_argument("--seconds", type=float, default=COLLAB_SECONDS)
     ap.add_argument("--doc", type=Path, help="write the section into this markdown file")
+    ap.add_argument("--collab", type=Path, help="bench.collab's collab.json: T_r, the band and the standing time "
+                    "from its production runs (default: those of the make bench of 2026-12-24)")
     args = ap.parse_args(argv)
     variants = tuple((v.split(":")[0], int(v.split(":")[1])) for v in args.variants.split(","))
-    lines = section(measure(args.seconds, variants), args.seconds)
+    floor = Floor()
+    if args.collab is not None:
+        floor = Floor.from_collab(json.loads(args.collab.read_text())["results"].get("production", {}))
+    lines = section(measure(args.seconds, variants, floor), args.seconds, floor)
     if args.doc is not None:
         write_section(args.doc, lines)
     print("\n".join(lines))

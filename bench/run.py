@@ -280,7 +280,8 @@ def main(argv: list[str] | None = None) -> int:
         lines = collab.section(results, summ, a.collab_seconds, "img", latency)
         collab.write_section(a.out, lines)
         print("\n".join(lines))
-        lines = reach_stall.section(reach_stall.measure(a.collab_seconds), a.collab_seconds)  # what no choice wins back
+        floor = reach_stall.Floor.from_collab(results.get("production", {}))  # what no choice wins back
+        lines = reach_stall.section(reach_stall.measure(a.collab_seconds, floor=floor), a.collab_seconds, floor)
         reach_stall.write_section(a.out, lines)
         print("\n".join(lines))
     if a.parts_seconds > 0:  # production with the conveyor, pick and place, beside the baseline (bench.parts)

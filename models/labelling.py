@@ -40,7 +40,7 @@ from .dataset import Sample, make_sample, to_arrays
 CHUNK = 256  # samples a task labels [-]: about 0.7 s of work here, against Ray's ~1 ms a task
 ARCHIVE_TIME = (1980, 1, 1, 0, 0, 0)  # the data set's zip entries' timestamp: its bytes do not depend on when
 
-_GRIDS: dict[str, CellLayout] = {}  # a worker's layouts, by fingerprint: the reach check once per process
+_LAYOUTS: dict[str, CellLayout] = {}  # a worker's layouts, by fingerprint: the reach check once per process
 
 
 def label_chunk(layout_json: str, seed: int, begin: int, end: int) -> tuple[list[dict], float]:
@@ -50,15 +50,14 @@ def label_chunk(layout_json: str, seed: int, begin: int, end: int) -> tuple[list
     """
     t0 = time.perf_counter()
     layout = CellLayout.model_validate_json(layout_json)
-    layout = _GRIDS.setdefault(layout.fingerprint, layout)
+    layout = _LAYOUTS.setdefault(layout.fingerprint, layout)
     rows = [asdict(make_sample(seed, i, layout.grid)) for i in range(begin, end)]
     return rows, time.perf_counter() - t0
 
 
 def _sample(d: dict) -> Sample:
     """A sample from its chunk file's dict."""
-    return Sample(start=d["start"], goal=d["goal"], human=d["human"], cells=[tuple(c) for c in d["cells"]],
-                  length=d["length"], rejected=d["rejected"])
+    return Sample(**{**d, "cells": [tuple(c) for c in d["cells"]]})
 
 
 def chunk_path(out: Path, k: int) -> Path:
@@ -66,9 +65,10 @@ def chunk_path(out: Path, k: int) -> Path:
     return out / "chunks" / f"{k:07d}.json"
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def _write_atomic(path: Path, data: str | bytes) -> None:
+    """``path`` holds ``data`` whole or not at all (written beside it, then renamed over it)."""
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(text)
+    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
     os.replace(tmp, path)
 
 
@@ -77,6 +77,8 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     """Label ``samples`` samples of ``seed`` in ``layout`` into ``out`` (resuming); returns the run's figures."""
     import ray
 
+    if address is not None:
+        _reachable(address)  # before anything is written
     out.mkdir(parents=True, exist_ok=True)
     (out / "chunks").mkdir(exist_ok=True)
     spans = [(k, b, min(b + chunk, samples)) for k, b in enumerate(range(0, samples, chunk))]
@@ -92,7 +94,6 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     driver = 0.0  # the driver's time taking the results and writing the chunks [s]
     if todo:
         if address is not None:
-            _reachable(address)
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
@@ -159,14 +160,8 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> str:
             info.compress_type = zipfile.ZIP_DEFLATED
             z.writestr(info, entry.getvalue())
     data = buf.getvalue()
-    _write_atomic_bytes(path, data)
+    _write_atomic(path, data)
     return hashlib.sha256(data).hexdigest()
-
-
-def _write_atomic_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:

@@ -179,9 +179,9 @@ class PlanRequest(BaseModel):
         if layout is None:
             return _in_box(v, DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
         _in_box(v, layout.grid.box_lo, layout.grid.box_hi)
-        if info.field_name == "goal" and layout.grid.blocked_mask[layout.grid.flat_index(layout.grid.cell_of(
-                np.asarray(v, float)))]:
-            raise ValueError("lies in a cell whose centre is out of the arm's reach (blocked in the layout's grid)")
+        problem = layout.goal_problem(np.asarray(v, float)) if info.field_name == "goal" else None
+        if problem is not None:
+            raise ValueError(problem)
         return v
 
 

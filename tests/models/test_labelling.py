@@ -79,3 +79,4 @@ def test_a_ray_address_where_nothing_answers_is_an_error_naming_it(tmp_path, cap
     assert main(["--out", str(tmp_path / "x"), "--samples", "10", "--ray-address", f"127.0.0.1:{port}",
                  "--no-progress"]) == 2
     assert f"--ray-address 127.0.0.1:{port}: no Ray cluster answers there" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()  # nothing written
