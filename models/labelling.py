@@ -7,7 +7,9 @@ samples took 22 min here). Its samples are independent (sample ``i`` draws from
 with no cluster) or by an existing cluster (``--ray-address``). The driver writes each chunk's
 labels to ``OUT/chunks/NNNNNNN.json`` as it comes back, atomically; a rerun with the same
 arguments skips the chunks written, so a killed run resumes and no finished chunk is labelled
-twice (a chunk under way when it was killed is labelled again). ``OUT/dataset.npz`` is then
+twice (a chunk under way when it was killed is labelled again). A rerun with another ``--samples``
+keeps them too (sample ``i`` is the same whatever the size): a data set grows without relabelling,
+and a smaller one is a prefix of the larger. ``OUT/dataset.npz`` is then
 assembled from the chunks in index order, with fixed archive timestamps: the same bytes for a
 layout and a seed, whatever the number of workers. Its card (``OUT/dataset.card.json``) gives the
 layout's fingerprint, the counts and the throughput.
@@ -35,7 +37,7 @@ from tqdm import tqdm
 from service.layout import DEFAULT_LAYOUT, CellLayout, LayoutError
 from service.layout import load as load_layout
 
-from .dataset import Sample, make_sample, to_arrays
+from .dataset import GENERATOR_VERSION, Sample, make_sample, to_arrays
 
 CHUNK = 256  # samples a task labels [-]: about 0.7 s of work here, against Ray's ~1 ms a task
 ARCHIVE_TIME = (1980, 1, 1, 0, 0, 0)  # the data set's zip entries' timestamp: its bytes do not depend on when
@@ -60,6 +62,16 @@ def _sample(d: dict) -> Sample:
     return Sample(**{**d, "cells": [tuple(c) for c in d["cells"]]})
 
 
+def _same_labelling(before: dict, now: dict) -> bool:
+    """True when a directory's chunks were labelled as ``now`` would label them (the data set's size aside)."""
+    return all(before.get(k) == v for k, v in now.items() if k != "generator" or "generator" in before)
+
+
+def _rows_in(path: Path) -> int:
+    """How many samples the chunk file ``path`` holds (0: none yet)."""
+    return len(json.loads(path.read_text())) if path.exists() else 0
+
+
 def chunk_path(out: Path, k: int) -> Path:
     """The file of chunk ``k``."""
     return out / "chunks" / f"{k:07d}.json"
@@ -82,22 +94,18 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     out.mkdir(parents=True, exist_ok=True)
     (out / "chunks").mkdir(exist_ok=True)
     spans = [(k, b, min(b + chunk, samples)) for k, b in enumerate(range(0, samples, chunk))]
-    meta = {"fingerprint": layout.fingerprint, "seed": seed, "samples": samples, "chunk": chunk}
+    meta = {"fingerprint": layout.fingerprint, "seed": seed, "chunk": chunk, "generator": GENERATOR_VERSION}
     meta_path = out / "labelling.json"
-    if meta_path.exists() and json.loads(meta_path.read_text()) != meta:
+    if meta_path.exists() and _same_labelling(json.loads(meta_path.read_text()), meta) is False:
         raise ValueError(f"{out}: it holds chunks of another labelling ({meta_path.read_text().strip()}); "
                          "use another --out")
     _write_atomic(meta_path, json.dumps(meta) + "\n")
-    todo = [s for s in spans if not chunk_path(out, s[0]).exists()]
+    todo = [s for s in spans if _rows_in(chunk_path(out, s[0])) < s[2] - s[1]]
     began = time.perf_counter()
     task_seconds: list[float] = []  # each task's own time [s]
     driver = 0.0  # the driver's time taking the results and writing the chunks [s]
     if todo:
-        if address is not None:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     object_store_memory=200 * 1024 * 1024)
+        ray_init(workers, address)
         try:
             started = time.perf_counter()
             task = ray.remote(label_chunk)
@@ -121,10 +129,12 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
             ray.shutdown()
     else:
         labelling = 0.0
-    rows = [_sample(d) for k, _, _ in spans for d in json.loads(chunk_path(out, k).read_text())]
+    # a chunk labelled for a larger data set holds these samples first: sample i is the same whatever the size
+    rows = [_sample(d) for k, b, e in spans for d in json.loads(chunk_path(out, k).read_text())[: e - b]]
     arrays = to_arrays(rows, layout.grid)
     digest = write_npz(out / "dataset.npz", arrays)
-    card = {**meta, "resumed_from": len(spans) - len(todo), "chunks": len(spans), "labelled": len(todo),
+    card = {**meta, "samples": samples, "resumed_from": len(spans) - len(todo), "chunks": len(spans),
+            "labelled": len(todo),
             "workers": workers if address is None else None, "ray_address": address,
             "seconds_labelling": round(labelling, 2), "seconds_total": round(time.perf_counter() - began, 2),
             "samples_per_second": round(sum(e - b for _, b, e in todo) / labelling, 1) if labelling > 0 else None,
@@ -135,6 +145,18 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
                                        "blocked": len(layout.grid.blocked)}}
     _write_atomic(out / "dataset.card.json", json.dumps(card, indent=2) + "\n")
     return card
+
+
+def ray_init(workers: int, address: str | None) -> None:
+    """Ray on this machine with ``workers`` processes, or the cluster at ``address`` (checked first)."""
+    import ray
+
+    if address is not None:
+        _reachable(address)
+        ray.init(address=address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 object_store_memory=200 * 1024 * 1024)
 
 
 def _reachable(address: str, timeout: float = 5.0) -> None:

@@ -80,3 +80,17 @@ def test_a_ray_address_where_nothing_answers_is_an_error_naming_it(tmp_path, cap
                  "--no-progress"]) == 2
     assert f"--ray-address 127.0.0.1:{port}: no Ray cluster answers there" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()  # nothing written
+
+
+def test_a_data_set_grows_and_shrinks_without_labelling_a_sample_again(tmp_path):
+    out = tmp_path / "run"
+    small = label(DEFAULT_LAYOUT, out, 100, seed=4, workers=1, chunk=64, progress=False)
+    assert small["labelled"] == 2  # 64 and the 36 of a partial chunk
+    first = {p: p.stat().st_mtime_ns for p in (out / "chunks").glob("*.json")}
+    grown = label(DEFAULT_LAYOUT, out, 192, seed=4, workers=1, chunk=64, progress=False)
+    assert grown["resumed_from"] == 1 and grown["labelled"] == 2  # the partial chunk is labelled whole, then the next
+    assert chunk_path(out, 0).stat().st_mtime_ns == first[chunk_path(out, 0)]
+    big = dict(np.load(out / "dataset.npz"))
+    shrunk = label(DEFAULT_LAYOUT, out, 100, seed=4, workers=1, chunk=64, progress=False)
+    assert shrunk["labelled"] == 0 and shrunk["sha256"] == small["sha256"]  # a prefix of the larger one, same bytes
+    assert np.array_equal(np.load(out / "dataset.npz")["inputs"], big["inputs"][:100])
