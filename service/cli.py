@@ -31,6 +31,7 @@ TOOLS = {
     "dataset": ("models.dataset", "generate the labelled waypoint data set (.npz and its card)"),
     "train": ("models.train", "train the MLPs (and --sets, the set network), report, export ONNX (train extra)"),
     "label": ("models.labelling", "label a layout's data set on Ray: deterministic, resumable (train extra)"),
+    "commission": ("models.commission", "commission a cell's model: label, train, validate, card (train extra)"),
 }
 EXIT_OK = 0
 EXIT_INVALID_INPUT = 2

@@ -1,0 +1,53 @@
+"""spader commission: one command labels, trains, validates and cards a layout's model; a rerun redoes nothing."""
+
+import io
+import json
+
+import pytest
+
+from service.cli import main
+from service.layout import load
+from service.mlp import WaypointModel
+from tests.service.test_layout import WIDE
+
+pytestmark = pytest.mark.slow  # Ray's processes, PyTorch
+
+
+def test_a_layout_is_commissioned_in_one_command_and_a_rerun_resumes(tmp_path, capsys):
+    cell = tmp_path / "wide.toml"
+    cell.write_text(WIDE)
+    out = tmp_path / "wide"
+    argv = ["commission", str(cell), "--out", str(out), "--samples", "256", "--epochs", "2", "--hidden", "32",
+            "--scenarios", "24", "--eval-limit", "10", "--workers", "2", "--no-progress"]
+    assert main(argv) == 0
+    assert "commissioned" in capsys.readouterr().out
+    r = json.loads((out / "commissioning.json").read_text())
+    layout = load(cell)
+    assert r["layout"] == layout.fingerprint and r["structure"] == "32" and r["data"]["samples"] == 256
+    assert r["drawn"]["scenarios"] == 24 and r["drawn"]["unsafe"] == 0 and r["drawn"]["auto_success"] == 1.0
+    assert r["drawn"]["seed"] != r["data"]["seed"]  # scenarios the training never saw
+    assert 0.0 <= r["drawn"]["mlp_alone_success"] <= 1.0 and r["inference_us"]["p99"] > 0
+    rec = r["record"]
+    assert rec["plc_guard"]["box_lower_m"] == [-0.1, -0.1, 0.05] and rec["plc_guard"]["speed_cap_m_s"] == 0.25
+    assert rec["stop_deceleration_a_s_m_s2"] > 0 and rec["workspace"]["cells_out_of_reach"] == 34
+    card = (out / "model-card.md").read_text()
+    assert "8x6x5 grid" in card and "unsafe answers: **0**" in card and "stopping deceleration a_s" in card
+    assert WaypointModel.load(out / "waypoints.onnx", layout=layout).fingerprint == layout.fingerprint
+    trained = (out / "train" / "report.json").stat().st_mtime_ns
+    assert main(argv) == 0  # again: nothing labelled, nothing trained
+    again = json.loads((out / "commissioning.json").read_text())
+    assert again["data"]["labelled"] == 0 and again["data"]["resumed_from"] == 1
+    assert (out / "train" / "report.json").stat().st_mtime_ns == trained and again["model_sha256"] == r["model_sha256"]
+    request = {"start": [-0.05, 0.0, 0.3], "goal": [0.6, 0.3, 0.3], "planner": "auto",
+               "human": {"head": [0.3, 0.9, 0.6], "left_wrist": [0.3, 0.25, 0.3], "right_wrist": [0.2, 0.6, 0.3]}}
+    answer = io.StringIO()
+    assert main(["plan", "--cell", str(cell), "--model", str(out / "waypoints.onnx")],
+                stdin=io.StringIO(json.dumps(request)), stdout=answer) == 0
+    assert json.loads(answer.getvalue())["ok"]
+
+
+def test_a_bad_layout_is_named_and_nothing_is_written(tmp_path, capsys):
+    cell = tmp_path / "bad.toml"
+    cell.write_text(WIDE.replace("cell = 0.1", "cell = 0.07"))
+    assert main(["commission", str(cell), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    assert "workspace.cell" in capsys.readouterr().err and not (tmp_path / "out").exists()
