@@ -24,6 +24,7 @@ from fastapi import APIRouter, Depends, FastAPI, Header, HTTPException, Query, R
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.staticfiles import StaticFiles
 
@@ -91,12 +92,13 @@ Writer = [Depends(require_token)]
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     """Load the model, start the control task; cancel it on shutdown."""
     settings: Settings = app.dependency_overrides.get(get_settings, get_settings)()
-    model, _ = load_or_warn(settings.model) if settings.model is not None else (None, "")
+    model_file = settings.model_file
+    model, _ = load_or_warn(model_file, settings.layout) if model_file is not None else (None, "")
     controller = Controller(settings)
     link = PlcLink(settings.gateway_host, settings.gateway_port, settings.source_address)
     log.info("planner warmed up in %.2f s", warm_up(model))
-    process = PlannerProcess(settings.model, settings.planner_niceness,
-                             max(settings.realtime_priority - 1, 0)) if settings.planner_process else None
+    process = PlannerProcess(model_file, settings.planner_niceness, max(settings.realtime_priority - 1, 0),
+                             cell=settings.cell) if settings.planner_process else None
     if process is not None:
         log.info("planner process started and warmed up in %.2f s", await process.start())
     replanner = Replanner(auto_planner(model), process=process, record=settings.plan_record)
@@ -230,6 +232,9 @@ async def post_move(
     PLC's job table (``SPADER_MOVE_SOURCE=plc``): a running job is never superseded from here.
     """
     c, now = loop.controller, loop.clock.now()
+    problems = req.layout_problems(c.settings.layout) if req.pick is None else []
+    if problems:
+        raise RequestValidationError([_rejected(p).errors()[0] for p in problems])
     try:
         if req.pick is not None:
             move = c.pick(req.pick, idempotency_key, now)
@@ -352,15 +357,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", type=int)
     p.add_argument("--gateway-port", type=int)
     p.add_argument("--no-model", action="store_true")
+    p.add_argument("--cell", type=Path, help="the cell's layout file (TOML, docs/layout.md; SPADER_CELL): its box, "
+                   "grid and model (default: the shipped cell)")
     a = p.parse_args(argv)
     over: dict[str, Any] = {}
+    if a.cell is not None:
+        over["cell"] = a.cell
     if a.port is not None:
         over["port"] = a.port
     if a.gateway_port is not None:
         over["gateway_port"] = a.gateway_port
     if a.no_model:
         over["model"] = None
-    settings = Settings(**over)
+    try:
+        settings = Settings(**over)
+    except ValidationError as exc:
+        errors = [(".".join(map(str, e["loc"])) + ": " if e["loc"] else "") + e["msg"].removeprefix("Value error, ")
+                  for e in exc.errors(include_url=False)]
+        print("spader serve: " + "; ".join(errors), file=sys.stderr)  # noqa: T201
+        return 2
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning",
                 loop=settings.event_loop, http="httptools",
                 limit_concurrency=settings.max_http_connections)

@@ -183,6 +183,16 @@ class CellLayout(BaseModel):
         return replace(plain, blocked=tuple(int(i) for i in np.flatnonzero(self._unreachable_in(plain))))
 
     @property
+    def box_lo(self) -> np.ndarray:
+        """The workspace box's lower corner [m], as written (the grid's own is computed from its cells)."""
+        return np.array(self.workspace.lower, dtype=float)
+
+    @property
+    def box_hi(self) -> np.ndarray:
+        """The workspace box's upper corner [m], as written."""
+        return np.array(self.workspace.upper, dtype=float)
+
+    @property
     def fingerprint(self) -> str:
         """What a waypoint model depends on, hashed: the box, the cell and the base (16 hex digits)."""
         w = self.workspace

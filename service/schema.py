@@ -26,6 +26,7 @@ from .core.fusion import ANCHORS
 from .core.grid import DEFAULT_GRID
 from .core.parts import DEFAULT_PART_CLEARANCE, ON_TRACK_TOLERANCE
 from .core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
+from .layout import CellLayout
 
 
 def _three_coordinates(v: object) -> object:
@@ -178,7 +179,7 @@ class PlanRequest(BaseModel):
         layout = (info.context or {}).get("layout")
         if layout is None:
             return _in_box(v, DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
-        _in_box(v, layout.grid.box_lo, layout.grid.box_hi)
+        _in_box(v, layout.box_lo, layout.box_hi)
         problem = layout.goal_problem(np.asarray(v, float)) if info.field_name == "goal" else None
         if problem is not None:
             raise ValueError(problem)
@@ -287,8 +288,7 @@ MAX_ALTERNATIVES = 16  # goals a move may offer [-]
 
 
 def _move_goal(v: list[float]) -> list[float]:
-    """A goal of a move: inside the box and within the arm's reach."""
-    v = _in_box(v, DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
+    """A goal of a move: within the arm's reach (the cell's box is the service's: ``MoveRequest.box_problems``)."""
     short = reach_shortfall(np.array(v, dtype=float))
     if short > 0.0:
         raise ValueError(f"is out of the arm's reach within its joint limits (by {short:.3f} m)")
@@ -332,6 +332,24 @@ class MoveRequest(BaseModel):
     def targets(self) -> list[list[float]]:
         """The goals offered, one or more [m]."""
         return [self.goal] if self.goal is not None else list(self.goals or [])
+
+    def layout_problems(self, layout: CellLayout) -> list[str]:
+        """Each offered goal outside ``layout``'s box or in a cell of it out of reach, as ``field: problem``."""
+        if self.goal is not None:
+            named = [("goal", self.goal)]
+        else:
+            named = [(f"goals.{k}", g) for k, g in enumerate(self.goals or [])]
+        out = []
+        for field, g in named:
+            try:
+                _in_box(list(g), layout.box_lo, layout.box_hi)
+            except ValueError as exc:
+                out.append(f"{field}: {exc}")
+                continue
+            problem = layout.goal_problem(np.asarray(g, float))
+            if problem is not None:
+                out.append(f"{field}: {problem}")
+        return out
 
 
 class Switch(BaseModel):

@@ -7,14 +7,16 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, SecretStr, field_validator, model_validator
+from pydantic import Field, PrivateAttr, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from gateway.client import EventLoop, Port
 
 from .core.envelope import DEFAULT_CLEARANCE, hand_sphere_radius
-from .core.grid import DEFAULT_GRID
+from .core.grid import Grid
 from .core.ssm import DEFAULT_INTRUSION, SsmParameters
+from .layout import DEFAULT_LAYOUT, CellLayout, LayoutError
+from .layout import load as load_layout
 from .mlp import SHIPPED_MODEL
 
 FLANGE_RADIUS = 0.05  # radius of the arm's last link around the tool point [m]
@@ -77,7 +79,9 @@ class Settings(BaseSettings):
     # Z_d when the keypoints come without a standard deviation: the keypoint source's accuracy [m].
     sensing_uncertainty: float = Field(default=0.02, ge=0.0, le=0.5)
     ssm_resume_margin: float = Field(default=0.05, ge=0.0, le=0.5)  # a stopped arm resumes above S_p(0) + this [m]
-    model: Path | None = SHIPPED_MODEL  # waypoint model; None plans without it
+    # the cell's layout file (TOML, service/layout.py: its box, grid, base, PLC guard and model); None: the shipped cell
+    cell: Path | None = None
+    model: Path | None = SHIPPED_MODEL  # waypoint model (with a cell: the layout's [model] unless set); None: none
     # plan in a process of its own at a lower priority (else a thread of the service's; see control.replanner)
     planner_process: bool = True
     # ... and its niceness above the service's (0: the same priority; docs/benchmarks.md compares +5 in the cell)
@@ -110,6 +114,17 @@ class Settings(BaseSettings):
                              "or 2 to 98")
         return v
 
+    _layout: CellLayout = PrivateAttr(default=DEFAULT_LAYOUT)
+
+    @model_validator(mode="after")
+    def _load_layout(self) -> Settings:
+        if self.cell is not None:
+            try:
+                self._layout = load_layout(self.cell)
+            except LayoutError as exc:
+                raise ValueError(f"cell: {exc}") from None
+        return self
+
     @model_validator(mode="after")
     def _approach_speeds(self) -> Settings:
         if self.ssm_human_speed != "measured" and self.ssm_human_speed > self.ssm_human_speed_near:
@@ -135,14 +150,31 @@ class Settings(BaseSettings):
         return hand_sphere_radius(self.ssm_intrusion)
 
     @property
+    def layout(self) -> CellLayout:
+        """The cell's layout (``cell``; the shipped cell's without one)."""
+        return self._layout
+
+    @property
+    def grid(self) -> Grid:
+        """The layout's grid: the planning box, its cells, those out of reach blocked."""
+        return self._layout.grid
+
+    @property
     def box_lo(self) -> np.ndarray:
         """Lower corner of the workspace box [m]."""
-        return DEFAULT_GRID.box_lo
+        return self._layout.box_lo
 
     @property
     def box_hi(self) -> np.ndarray:
         """Upper corner of the workspace box [m]."""
-        return DEFAULT_GRID.box_hi
+        return self._layout.box_hi
+
+    @property
+    def model_file(self) -> Path | None:
+        """The waypoint model to load: ``model``, or with a ``cell`` left at the shipped model, the layout's own."""
+        if self.model is None or self.cell is None or self.model != SHIPPED_MODEL:
+            return self.model
+        return self._layout.model_path(self.cell) or self.model
 
 
 @lru_cache

@@ -13,8 +13,8 @@ import numpy as np
 from gateway.tags import Status
 
 from .control import Controller, ControlLoop, Mode, Move
-from .core.grid import DEFAULT_GRID
 from .core.kinematics import link_capsules
+from .layout import CellLayout
 from .schema import MoveStatus, Switch
 
 PREVIEW_POINTS = 60  # points of the active trajectory in a live-view frame [-]
@@ -92,7 +92,15 @@ def cell_view(loop: ControlLoop, lateness_window: float | None = None) -> dict[s
         "posture_deviation_m": c.posture_watch.worst,
         "scheduling": loop.scheduling,
         "parts": _parts_view(c, now.mono),
+        "layout": {**layout_view(c.settings.layout), "file": None if c.settings.cell is None else str(c.settings.cell),
+                   "fingerprint": c.settings.layout.fingerprint, "blocked_cells": len(c.settings.grid.blocked)},
     }
+
+
+def layout_view(layout: CellLayout) -> dict[str, Any]:
+    """The cell's box and grid as the view draws them: corners and cell [m], cells per axis."""
+    w = layout.workspace
+    return {"lower": list(w.lower), "upper": list(w.upper), "cell": w.cell, "shape": list(layout.grid.shape)}
 
 
 def _parts_view(c: Controller, now: float) -> dict[str, Any] | None:
@@ -155,7 +163,8 @@ class FrameBuilder:
                               **c.latency.measured()},
             "human": [{"name": n, "a": a.tolist(), "b": b.tolist(), "r": float(r)}
                       for n, a, b, r in zip(env.names, env.a, env.b, env.radius, strict=True)],
-            "blocked": None if env.is_empty else DEFAULT_GRID.obstacle_mask(env, c.settings.clearance).tolist(),
+            "blocked": None if env.is_empty else c.settings.grid.obstacle_mask(env, c.settings.clearance).tolist(),
+            "grid": layout_view(c.settings.layout),
             "path": self._path(loop),
             "waypoints": last_plan.waypoints if last_plan is not None and c.follower.active else [],
             "planner": move.planner if move is not None else None,

@@ -27,7 +27,7 @@ from gateway.blocks import JobRequest, JobStatus
 from gateway.tags import MAX_JOB_GOALS, JobCommand, JobReason, JobState, MoveSource
 
 from ..core.arm import reach_shortfall
-from ..core.grid import DEFAULT_GRID
+from ..layout import DEFAULT_LAYOUT, CellLayout
 from .clock import Now
 from .controller import Controller, HandlingRefused, WrongSource
 from .moves import MoveState, Source
@@ -71,18 +71,18 @@ def reason_code(reason: str) -> JobReason:
     return JobReason.OTHER
 
 
-def goal_problem(goal: np.ndarray) -> str | None:
-    """Why a candidate goal [m] cannot be taken (not finite, outside the box, out of reach), or None."""
+def goal_problem(goal: np.ndarray, layout: CellLayout = DEFAULT_LAYOUT) -> str | None:
+    """Why a candidate goal [m] cannot be taken in ``layout`` (not finite, outside its box, out of reach), or None."""
     if not np.all(np.isfinite(goal)):
         return "is not three finite numbers"
-    lo, hi = DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi
+    lo, hi = layout.box_lo, layout.box_hi
     for axis, c, a, b in zip("xyz", goal, lo, hi, strict=True):
         if not a - 1e-6 <= c <= b + 1e-6:
             return f"{axis} = {c * 1e3:.1f} mm is outside the workspace box [{a * 1e3:.0f}, {b * 1e3:.0f}] mm"
     short = reach_shortfall(np.clip(goal, lo, hi))
     if short > 0.0:
         return f"is out of the arm's reach within its joint limits (by {short * 1e3:.1f} mm)"
-    return None
+    return layout.goal_problem(goal)  # a cell of the layout out of the arm's reach
 
 
 class JobTable:
@@ -144,7 +144,7 @@ class JobTable:
                 log.warning("job %d: job_count %d is not 1..%d", request.seq, request.count, MAX_JOB_GOALS)
                 return JobReason.INVALID_REQUEST
             for k, goal in enumerate(request.goals, start=1):
-                problem = goal_problem(goal)
+                problem = goal_problem(goal, self.controller.settings.layout)
                 if problem is not None:
                     log.warning("job %d: job_goal%d %s", request.seq, k, problem)
                     return JobReason.INVALID_REQUEST

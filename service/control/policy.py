@@ -119,7 +119,7 @@ class ReplanPolicy:
                            start_velocity=np.zeros(3) if v is None else v,
                            start_acceleration=np.zeros(3) if a is None else a,
                            parts=parts, part_clearance=s.part_clearance, part_stretch=s.part_stretch,
-                           part_lag=s.part_lag, payload=self.payload)
+                           part_lag=s.part_lag, payload=self.payload, grid=s.grid)
 
     def _job(self, ctx: PlanContext, problem: PlanProblem, arm: ArmFactory | None, seed: FloatArray | None,
              posture: FloatArray | None, move: Move | None = None, move_off: MoveOff | None = None) -> PlanJob:

@@ -163,12 +163,14 @@ def _end_with_parent(parent: int) -> None:
         os._exit(0)
 
 
-def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_priority: int = 0) -> None:
-    """In a new planner process: end with ``parent``, set its priority, load the model, warm up.
+def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_priority: int = 0,
+                  cell: str | None = None) -> None:
+    """In a new planner process: end with ``parent``, set its priority, load the model (for ``cell``), warm up.
 
     ``realtime_priority`` > 0: ``SCHED_FIFO`` at that priority (a refusal is logged, and it runs time-shared).
     """
     global _WORKER_PLANNER
+    from ..layout import load
     from ..mlp import load_or_warn
 
     _end_with_parent(parent)
@@ -176,7 +178,8 @@ def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_p
         os.nice(niceness)
     if realtime_priority > 0:
         scheduling.realtime(realtime_priority, "the planner process")
-    model, _ = load_or_warn(model_path) if model_path is not None else (None, "")
+    layout = load(cell) if cell is not None else None
+    model, _ = load_or_warn(model_path, layout) if model_path is not None else (None, "")
     warm_up(model)
     _WORKER_PLANNER = auto_planner(model)
 
@@ -207,12 +210,13 @@ class PlannerDied(RuntimeError):
     """The planner process ended (killed, crashed) before it answered; the next call starts a new one."""
 
 
-def _serve(conn: Connection, model_path: str | None, niceness: int, parent: int, realtime_priority: int) -> None:
+def _serve(conn: Connection, model_path: str | None, niceness: int, parent: int, realtime_priority: int,
+           cell: str | None = None) -> None:
     """The planner process: start (``_start_worker``), then answer every call until the service closes its end.
 
     Each ``(fn, args)`` is answered with ``(True, fn(*args))`` or ``(False, the exception)``.
     """
-    _start_worker(model_path, niceness, parent, realtime_priority)
+    _start_worker(model_path, niceness, parent, realtime_priority, cell)
     while True:
         try:
             fn, args = conn.recv()
@@ -241,8 +245,10 @@ class PlannerProcess:
     however that ends (``_end_with_parent``).
     """
 
-    def __init__(self, model_path: Path | str | None, niceness: int = 0, realtime_priority: int = 0) -> None:
+    def __init__(self, model_path: Path | str | None, niceness: int = 0, realtime_priority: int = 0,
+                 cell: Path | str | None = None) -> None:
         self.model_path = None if model_path is None else str(model_path)
+        self.cell = None if cell is None else str(cell)  # the layout file the model is checked against
         self.niceness = niceness
         self.realtime_priority = realtime_priority
         self._process: BaseProcess | None = None
@@ -255,7 +261,8 @@ class PlannerProcess:
         ctx = multiprocessing.get_context("spawn")
         ours, theirs = ctx.Pipe(duplex=True)
         process = ctx.Process(target=_serve, name="spader-planner", daemon=True,
-                              args=(theirs, self.model_path, self.niceness, os.getpid(), self.realtime_priority))
+                              args=(theirs, self.model_path, self.niceness, os.getpid(), self.realtime_priority,
+                                    self.cell))
         process.start()
         theirs.close()
         self._process, self._conn = process, ours

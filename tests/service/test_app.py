@@ -236,3 +236,19 @@ def test_a_pick_or_a_place_over_http_is_validated_and_refused_with_409_when_not_
         r = c.post("/v1/moves", json={"place": True, "goal": [0.3, 0.3, 0.3]})
         assert r.status_code == 409 and "holds no part" in r.json()["error"], r.text
         assert c.get("/v1/cell").json()["move"] is None
+
+
+def test_a_service_of_another_layout_takes_goals_in_its_own_box_and_says_which_layout(tmp_path):
+    from tests.service.test_layout import WIDE
+
+    cell = tmp_path / "wide.toml"
+    cell.write_text(WIDE)  # its model file does not exist: the planner runs without one, and says so
+    port = free_port()
+    with spader_process("serve", "--port", str(port), "--gateway-port", str(free_port()), port=port,
+                        env={"SPADER_CELL": str(cell)}), _client(f"http://127.0.0.1:{port}") as c:
+        layout = c.get("/v1/cell").json()["layout"]
+        assert layout["shape"] == [8, 6, 5] and layout["lower"] == [-0.1, -0.1, 0.05] and layout["blocked_cells"] == 34
+        assert c.post("/v1/moves", json={"goal": [0.6, 0.0, 0.3]}).status_code == 201  # outside the shipped box
+        bad = c.post("/v1/moves", json={"goals": [[0.6, 0.0, 0.3], [0.3, 0.52, 0.3]]})
+        assert bad.status_code == 422 and "goals.1: y = 0.52 m is outside the workspace box" in bad.json()["error"]
+        assert c.get("/healthz").json()["model"] is False  # the layout's model is missing: none, and it says so

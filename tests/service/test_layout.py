@@ -130,3 +130,14 @@ def test_spader_plan_with_a_bad_layout_says_which_field_and_plans_nothing(tmp_pa
     code, lines = _plan(["--cell", str(_file(tmp_path, TODAY.replace("cell = 0.1", "cell = 0.3")))],
                         {"start": [0.1, 0.1, 0.1], "goal": [0.2, 0.2, 0.2]})
     assert code == 2 and lines == [] and "workspace.cell" in capsys.readouterr().err
+
+
+def test_the_plc_job_table_takes_candidate_goals_in_the_layout_s_box(tmp_path):
+    from service.control.jobs import goal_problem
+
+    layout = load(_file(tmp_path, WIDE))
+    goal = np.array([0.6, 0.0, 0.3])
+    assert goal_problem(goal, layout) is None
+    assert "outside the workspace box" in (goal_problem(goal) or "")  # the shipped cell's
+    blocked = layout.grid.centres[layout.grid.blocked[0]]
+    assert goal_problem(np.asarray(blocked), layout) is not None
