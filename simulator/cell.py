@@ -37,6 +37,8 @@ import numpy as np
 from gateway.tags import JOB_STATUS_COUNT, JOB_STATUS_HR, SETPOINT_COUNT
 from service.core.envelope import DEFAULT_CLEARANCE, build_envelope
 from service.core.trajectory import MAX_SPEED_CAP
+from service.layout import LayoutError
+from service.layout import load as load_layout
 
 from . import operator as operator_file
 from . import start as start_file
@@ -134,6 +136,7 @@ class CellRun:
     move_source: str = "http"  # who commands the task: the task runner over HTTP, or the PLC's job table ("plc")
     production: Callable[[Task], Production] = Production  # how the task runner offers the task's goals
     belt: BeltLayout | None = None  # a conveyor: the PLC's program picks its parts and places them (move source: plc)
+    cell: Path | None = None  # the cell's layout file (docs/layout.md): the service's and the PLC's (None: the shipped)
 
     @staticmethod
     def of(sc: Scenario, timeout: float | None = None) -> CellRun:
@@ -336,6 +339,9 @@ def run_cell(run: CellRun | str, out: Path, timeout: float | None = None, view: 
         "human": ["human", "--url", url, "--operator", str(operator_path), "--t0-file", str(t0_file)],
     }
     env = {"SPADER_TOKEN": token, "SPADER_VIEW_RECORD": str(out / "view.jsonl"), **run.service_env}
+    if run.cell is not None:  # every process of the cell reads its layout: the planner's box and model, the PLC's guard
+        env["SPADER_CELL"] = str(run.cell.resolve())
+        commands["plc"] += ["--cell", str(run.cell.resolve())]
     if run.belt is not None:  # the PLC drives the conveyor and picks and places its parts through the job table
         belt_path = out / "belt.json"
         dump_belt(run.belt, belt_path)
@@ -612,6 +618,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--move-source", choices=("http", "plc"), default="http",
                    help="who commands the task: a task runner over HTTP (default), or the PLC's production program "
                         "through the job table (the service in PLC job mode)")
+    p.add_argument("--cell", type=Path, help="the cell's layout file (TOML, docs/layout.md): the service plans in its "
+                   "box with its model, the PLC guards its [plc] box (default: the shipped cell)")
     p.add_argument("--out", type=Path, default=Path("out"))
     p.add_argument("--timeout", type=float, default=None, help="longest wait for one move to end [s]")
     p.add_argument("--view", action="store_true", help="open the live view in a browser")
@@ -630,20 +638,25 @@ def main(argv: list[str] | None = None) -> int:
     sc = SCENARIOS[a.scenario]
     run = CellRun.of(sc, a.timeout)
     try:
+        layout = load_layout(a.cell) if a.cell is not None else None
         if a.operator:
             trace = operator_file.load(a.operator, operator_file.parse_joint_map(a.bvh_map), a.bvh_scale,
                                        operator_file.parse_offset(a.bvh_offset))
             run = CellRun(a.operator.stem, trace, run.task, run.duration)
         if a.task:
-            task = task_file.load(a.task)
+            task = task_file.load(a.task, layout)
             if a.timeout is not None:
                 task = task.model_copy(update={"move_timeout": a.timeout})
             run = CellRun(run.name if a.operator else a.task.stem, run.operator, task, task.duration,
                           operator_seconds=run.operator_seconds)
-    except (operator_file.OperatorFileError, task_file.TaskFileError) as exc:
+    except (operator_file.OperatorFileError, task_file.TaskFileError, LayoutError) as exc:
         p.error(str(exc))
     if a.duration is not None:
         run = dataclasses.replace(run, duration=a.duration, operator_seconds=a.duration + 10.0)
+    if a.cell is not None:
+        if a.attach:
+            p.error("--cell: the attached cell's processes read their own layout (SPADER_CELL, spader plc --cell)")
+        run = dataclasses.replace(run, cell=a.cell)
     if a.move_source != "http":
         if a.attach:
             p.error("--move-source plc runs the PLC's program in the cell's PLC process: not with --attach")

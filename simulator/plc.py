@@ -470,6 +470,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cell", type=Path, help="the cell's layout file: the guard's box and speed cap from its [plc] "
                    "section (docs/layout.md)")
     a = p.parse_args(argv)
+    from service.layout import load as load_layout
+
     over: dict = {}
     if a.cell is not None:
         try:
@@ -492,7 +494,9 @@ def main(argv: list[str] | None = None) -> int:
         over["pick_place"] = True
     settings = PlcSettings(**over)
     try:
-        production = task_file.load(settings.task) if settings.task is not None else None
+        # the task's goals in the cell's own box (the layout's workspace, which its [plc] guard agrees with)
+        layout = load_layout(a.cell) if a.cell is not None else None
+        production = task_file.load(settings.task, layout) if settings.task is not None else None
         if settings.belt is not None:
             conveyor_file.load(settings.belt)
     except (task_file.TaskFileError, conveyor_file.BeltFileError) as exc:

@@ -26,16 +26,28 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from service.core.arm import reach_shortfall
 from service.core.grid import DEFAULT_GRID
+from service.layout import CellLayout
 
 Vec3 = tuple[float, float, float]
 
 
-def _in_box(v: Vec3) -> Vec3:
-    lo, hi = DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi
+def _in_box(v: Vec3, info: ValidationInfo) -> Vec3:
+    """In the workspace box: the shipped cell's, or that of the layout in the validation's context (``layout``)."""
+    layout = (info.context or {}).get("layout")
+    lo, hi = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi) if layout is None else (layout.box_lo, layout.box_hi)
     if not all(math.isfinite(c) for c in v):
         raise ValueError("must be three finite numbers [m]")
     for axis, c, a, b in zip("xyz", v, lo, hi, strict=True):
@@ -100,14 +112,14 @@ class TaskFileError(ValueError):
     """A malformed task file: the message names the file and the field (and the line for JSON syntax)."""
 
 
-def parse(text: str, source: str = "<task>") -> Task:
-    """A task from its JSON text."""
+def parse(text: str, source: str = "<task>", layout: CellLayout | None = None) -> Task:
+    """A task from its JSON text (its points in ``layout``'s box; default: the shipped cell's)."""
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise TaskFileError(f"{source}:{exc.lineno}: not JSON ({exc.msg} at column {exc.colno})") from None
     try:
-        return Task.model_validate(data)
+        return Task.model_validate(data, context={"layout": layout})
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err["loc"]) or "task"
@@ -127,13 +139,13 @@ def _line_of(text: str, loc: tuple) -> int:
     return 1
 
 
-def load(path: Path) -> Task:
-    """The task file at ``path``; raises TaskFileError."""
+def load(path: Path, layout: CellLayout | None = None) -> Task:
+    """The task file at ``path`` (in ``layout``'s box; default: the shipped cell's); raises TaskFileError."""
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise TaskFileError(f"{path}: cannot be read ({exc})") from None
-    return parse(text, str(path))
+    return parse(text, str(path), layout)
 
 
 def dump(task: Task) -> str:

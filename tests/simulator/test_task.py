@@ -66,3 +66,15 @@ def test_malformed_tasks_name_the_line_and_the_field(text: str, where: str) -> N
 @pytest.mark.parametrize("sc", [FIG17, COLLAB], ids=lambda s: s.name)
 def test_the_built_in_tasks_round_trip_through_their_files(sc) -> None:
     assert task_file.parse(task_file.dump(sc.task)) == sc.task
+
+
+def test_a_task_of_another_layout_is_read_in_its_box(tmp_path) -> None:
+    from service.layout import load
+    from tests.service.test_layout import WIDE
+
+    (tmp_path / "wide.toml").write_text(WIDE)
+    layout = load(tmp_path / "wide.toml")
+    text = '{"start": [0.6, 0.0, 0.3], "goals": [[0.3, 0.3, 0.3]]}'
+    assert task_file.parse(text, "wide", layout).start == (0.6, 0.0, 0.3)
+    with pytest.raises(task_file.TaskFileError, match="start: x = 0.6 m is outside the workspace box"):
+        task_file.parse(text, "shipped")  # the shipped cell's box ends at 0.55 m
