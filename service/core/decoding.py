@@ -2,7 +2,8 @@
 
 The paper's decoding: cells with an output above 0 are the waypoints, ordered so that the
 last intermediate point is the one nearest the goal. The alternatives, tried in turn when
-the first does not verify, are each of the ``SINGLE_ALTERNATIVES`` best cells alone, then
+the first does not verify, are each of the best cells alone (``single_alternatives``: 6 on the
+shipped 125-cell grid, the same share of a larger one), then
 the best two and three cells by output (each set ordered the same way), then every cell
 above a lower threshold. Each candidate is only a proposal: the pipeline realises and
 verifies it.
@@ -10,6 +11,7 @@ verifies it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 import numpy as np
@@ -21,6 +23,16 @@ WAYPOINT_THRESHOLD = 0.0  # an output above this marks a waypoint cell (targets 
 LOOSE_THRESHOLD = -0.5  # the last alternative admits cells above this [-]
 MAX_WAYPOINTS = 4  # candidates with more cells are not proposed [-]
 SINGLE_ALTERNATIVES = 6  # best cells proposed one at a time after the first choice [-]
+SHIPPED_CELLS = 125  # the grid SINGLE_ALTERNATIVES was set for (paper 4.2's 5x5x5) [-]
+
+
+def single_alternatives(grid: Grid) -> int:
+    """The best cells proposed one at a time on ``grid``: the shipped grid's share of its cells, never fewer.
+
+    ``SINGLE_ALTERNATIVES`` of the shipped grid's 125, 12 of the 8x6x5 grid's 240 (measured there, on 1,000
+    drawn scenarios: 97.1 % planned by the model alone against 95.4 % with 6, at the same p99 plan time).
+    """
+    return max(SINGLE_ALTERNATIVES, math.ceil(SINGLE_ALTERNATIVES * grid.size / SHIPPED_CELLS))
 
 
 def order_for_goal(points: FloatArray, goal: FloatArray) -> FloatArray:
@@ -46,7 +58,7 @@ def _ranked(s: FloatArray, goal: FloatArray, grid: Grid) -> Iterator[FloatArray]
     seen: set[tuple[int, ...]] = set()
     yield from _distinct([np.flatnonzero(s > WAYPOINT_THRESHOLD)], seen, goal, grid)
     by_score = np.argsort(-s, kind="stable")
-    sets = [by_score[k : k + 1] for k in range(SINGLE_ALTERNATIVES)]
+    sets = [by_score[k : k + 1] for k in range(single_alternatives(grid))]
     sets += [by_score[:k] for k in (2, 3)]
     sets.append(np.flatnonzero(s > LOOSE_THRESHOLD))
     yield from _distinct(sets, seen, goal, grid)

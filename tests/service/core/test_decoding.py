@@ -52,3 +52,15 @@ def test_wrong_number_of_outputs_is_an_error():
 def test_order_for_goal_is_stable():
     pts = np.array([[0.1, 0.1, 0.1], [0.2, 0.2, 0.2]])
     np.testing.assert_allclose(order_for_goal(pts, np.array([0.1, 0.1, 0.1])), pts[::-1])
+
+
+def test_a_larger_grid_gets_the_same_share_of_its_cells_as_single_alternatives():
+    from service.core.decoding import single_alternatives
+    from service.core.grid import DEFAULT_GRID, Grid
+
+    assert single_alternatives(DEFAULT_GRID) == SINGLE_ALTERNATIVES == 6
+    wide = Grid((8, 6, 5), 0.1, (-0.15, -0.15, 0.0))
+    assert single_alternatives(wide) == 12
+    scores = np.linspace(-0.9, -0.6, wide.size)  # no cell above 0: the first choice is the direct path
+    cands = decode(scores, np.array([0.3, 0.3, 0.3]), wide)
+    assert sum(len(c) == 1 for c in cands) == 12  # twelve single cells, then the pairs and the loose set
