@@ -11,9 +11,9 @@
    with the cells: 3n inputs and n outputs around fixed hidden layers). A finished training of the
    same data set and settings is not run again.
 3. **Validate** it on the held-out split (the training's report) and on ``--scenarios`` requests
-   drawn for the layout with a seed the training never saw (``models.validation``, as Ray
-   tasks): the model alone, auto, and every ok answer checked from its samples (unsafe: 0 is the
-   goal). Single-request inference is timed (median and p99).
+   of the public check's kind drawn for the layout with a seed the training never saw
+   (``models.validation``, as Ray tasks): the model alone, auto, and every ok answer checked from
+   its samples (unsafe: 0 is the goal). Single-request inference is timed (median and p99).
 4. **Card** ``DIR/model-card.md`` and ``DIR/commissioning.json``: those figures, and the record of
    the layout's safety settings (the PLC's guard box and speed cap, a_s, the clearances, the
    human speed) as the service will run them.
@@ -139,8 +139,7 @@ def commission(layout_file: Path | None, out: Path, samples: int, seed: int, wor
                     patience, eval_limit)
     trained = time.perf_counter()
     scenario_seed = seed + SCENARIO_SEED_OFFSET
-    requests = validation.draw(layout, scenarios, scenario_seed)
-    outcomes = validation.evaluate(layout, ship, requests, workers, address, progress=progress)
+    outcomes = validation.evaluate(layout, ship, scenarios, scenario_seed, workers, address, progress=progress)
     drawn = validation.summary(outcomes)
     x = np.load(out / "data" / "dataset.npz")["inputs"][:LATENCY_REPEATS]
     row = next(r for r in report["rows"] if r["structure"] == report["chosen"])

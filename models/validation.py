@@ -1,9 +1,12 @@
 """A layout's model validated on scenarios drawn for it: the learned planner alone, auto, and nothing unsafe.
 
-``draw`` gives plan requests of the public check's kind for a layout: an operator pose of
-``models.operator``, a start and a goal in reachable free cells of its box (cell centres or
-anywhere), each with a verified path through the grid (``models.dataset.make_sample``, so every
-scenario is solvable), drawn from a seed the training never saw. ``evaluate`` plans each one
+``draw`` gives plan requests of the public check's kind for a layout, not of the training's: an
+operator pose of ``models.operator``, a start and a goal anywhere in the box (a cell centre one
+time in five, as in the public check), ``END_CLEARANCE`` from the envelope, not in a cell out of reach, in two
+cells; about half with the straight move blocked; each one solvable (the search planner, the
+oracle here, plans it), drawn from a seed the training never saw. A training sample is drawn
+where the grid's own label verifies (``models.dataset``), so the model's figures there are the
+easier ones (the shipped model: 100 % of 1,000 such samples, 119 of the public 120). ``evaluate`` plans each one
 twice through the same code as ``spader plan --cell`` (``service.planning.plan_request``): with
 the learned planner forced (``mlp``: the model alone, no fallback) and with ``auto`` (direct, the
 model, then the search); as Ray tasks, on this machine or a cluster. ``problems`` judges every
@@ -24,10 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from service.core.envelope import DEFAULT_CLEARANCE, build_envelope
+from service.core.pipeline import PlanProblem, plan
 from service.core.trajectory import MAX_SPEED_CAP
 from service.layout import CellLayout
 
-from .dataset import make_sample
+from .dataset import DIRECT_KEEP, MIN_MOVE
+from .operator import sample_operator
 
 END_TOLERANCE = 1e-3  # an answer ends within this of its start and goal [m]
 REST_TOLERANCE = 1e-3  # and at rest within this [m/s]
@@ -36,15 +41,51 @@ BOX_TOLERANCE = 1e-6  # every sample within the box by this [m]
 CLEARANCE_TOLERANCE = 1e-3  # every sample at least the clearance less this from the envelope [m] (samples ~1 mm apart)
 CONTINUITY_FACTOR = 1.5  # successive samples no farther apart than this times the cap times the period [-]
 CHUNK = 50  # scenarios a task plans [-]
+CENTRE_SHARE = 0.2  # starts and goals on a cell centre (the public check: 45 of its 240 ends) [-]
+MAX_DRAWS = 500  # draws per scenario before giving up [-]
+# Ends at least this far from the envelope: the public check's kind (its least is 0.081 m), not the clearance's
+# edge, where a start is a degenerate problem that no planner's first motion can leave along more than a few ways [m]
+END_CLEARANCE = 0.08
+DRAW_STREAM = 7  # the generator's third key: never a training sample's stream, whatever the seed [-]
 
 
 def draw(layout: CellLayout, n: int, seed: int) -> list[dict]:
-    """``n`` plan requests for ``layout``, each solvable through its grid, drawn with ``seed``."""
-    out = []
-    for i in range(n):
-        s = make_sample(seed, i, layout.grid)
-        out.append({"id": f"{seed}-{i}", "start": s.start, "goal": s.goal, "human": s.human})
-    return out
+    """``n`` plan requests of the public check's kind for ``layout``, each solvable, drawn with ``seed``."""
+    return [draw_one(layout, seed, i) for i in range(n)]
+
+
+def draw_one(layout: CellLayout, seed: int, index: int) -> dict:
+    """Scenario ``index`` of ``seed``: drawn from its own generator until it is one (``draw``)."""
+    grid = layout.grid
+    rng = np.random.default_rng([seed, index, DRAW_STREAM])
+    blocked = grid.blocked_mask
+    for _ in range(MAX_DRAWS):
+        human = sample_operator(rng, grid)
+        env = build_envelope(human)
+        start, goal = (_end(rng, layout) for _ in range(2))
+        if np.linalg.norm(goal - start) < MIN_MOVE or grid.cell_of(start) == grid.cell_of(goal):
+            continue
+        if blocked[grid.flat_index(grid.cell_of(start))] or blocked[grid.flat_index(grid.cell_of(goal))]:
+            continue
+        if min(float(env.distance(start)), float(env.distance(goal))) < END_CLEARANCE:
+            continue
+        direct_blocked = float(env.segment_distance(start, goal)) < DEFAULT_CLEARANCE
+        if not direct_blocked and rng.random() >= DIRECT_KEEP:
+            continue
+        oracle = plan(PlanProblem(start, goal, env, DEFAULT_CLEARANCE, grid=grid), "search")
+        if not oracle.ok:
+            continue
+        return {"id": f"{seed}-{index}", "start": start.tolist(), "goal": goal.tolist(), "human": human,
+                "direct_blocked": direct_blocked, "oracle_length": oracle.path_length}
+    raise RuntimeError(f"scenario {index}: none drawn in {MAX_DRAWS} draws")
+
+
+def _end(rng: np.random.Generator, layout: CellLayout) -> np.ndarray:
+    """A start or a goal: a cell centre one time in ``CENTRE_SHARE``, else anywhere in the box [m]."""
+    grid = layout.grid
+    if rng.random() < CENTRE_SHARE:
+        return np.asarray(grid.centre(tuple(int(rng.integers(1, n + 1)) for n in grid.shape)))  # type: ignore[arg-type]
+    return rng.uniform(layout.box_lo, layout.box_hi)
 
 
 def problems(request: dict, response: dict, layout: CellLayout) -> list[str]:
@@ -109,15 +150,18 @@ def _model(model_bytes: bytes, layout: CellLayout):  # noqa: ANN202 - service.ml
     return _MODELS[key]
 
 
-def evaluate_chunk(layout_json: str, model_bytes: bytes, requests: list[dict]) -> list[dict]:
-    """Plan ``requests`` with the model alone and with auto in the layout (its JSON); the outcomes as dicts."""
+def evaluate_chunk(layout_json: str, model_bytes: bytes, seed: int, begin: int, end: int) -> list[dict]:
+    """Scenarios ``begin`` .. ``end`` - 1 of ``seed`` drawn in the layout (its JSON) and planned twice; as dicts.
+
+    A Ray task's body: each planned with the model alone and with auto.
+    """
     from service.planning import plan_request
     from service.schema import PlanRequest
 
     layout = CellLayout.model_validate_json(layout_json)
     model = _model(model_bytes, layout)
     out = []
-    for r in requests:
+    for r in (draw_one(layout, seed, i) for i in range(begin, end)):
         body = {k: r[k] for k in ("start", "goal", "human")}
         answers = {}
         for planner in ("mlp", "auto"):
@@ -132,9 +176,9 @@ def evaluate_chunk(layout_json: str, model_bytes: bytes, requests: list[dict]) -
     return out
 
 
-def evaluate(layout: CellLayout, model_path: Path, requests: list[dict], workers: int = 1,
+def evaluate(layout: CellLayout, model_path: Path, scenarios: int, seed: int, workers: int = 1,
              address: str | None = None, chunk: int = CHUNK, progress: bool = True) -> list[dict]:
-    """``evaluate_chunk`` over ``requests`` as Ray tasks (in order); the outcomes."""
+    """``evaluate_chunk`` over ``scenarios`` drawn with ``seed``, as Ray tasks; the outcomes in order."""
     import ray
     from tqdm import tqdm
 
@@ -144,8 +188,8 @@ def evaluate(layout: CellLayout, model_path: Path, requests: list[dict], workers
     try:
         text, blob = layout.model_dump_json(), ray.put(model_path.read_bytes())
         task = ray.remote(evaluate_chunk)
-        refs = [task.remote(text, blob, requests[b : b + chunk]) for b in range(0, len(requests), chunk)]
-        bar = tqdm(total=len(requests), unit="scenario", desc="validating", disable=not progress)
+        refs = [task.remote(text, blob, seed, b, min(b + chunk, scenarios)) for b in range(0, scenarios, chunk)]
+        bar = tqdm(total=scenarios, unit="scenario", desc="validating", disable=not progress)
         results: dict[int, list[dict]] = {}
         pending = {ref: k for k, ref in enumerate(refs)}
         while pending:
