@@ -111,8 +111,9 @@ def _train(layout_file: Path | None, data: Path, out: Path, ship: Path, args_tra
     settings = {"data_sha256": _sha256(data), "args": args_train, "seed": seed, "epochs": epochs,
                 "patience": patience, "eval_limit": eval_limit}
     done = out / "commission-train.json"
-    if done.is_file() and ship.is_file() and json.loads(done.read_text()) == settings:
-        return json.loads((out / "report.json").read_text())
+    if done.is_file() and ship.is_file() and json.loads(done.read_text())["settings"] == settings:
+        return json.loads((out / "report.json").read_text()) | {"seconds": json.loads(done.read_text())["seconds"]}
+    began = time.perf_counter()
     argv = ["--data", str(data), "--out", str(out), "--ship", str(ship), "--seed", str(seed), "--epochs",
             str(epochs), "--patience", str(patience), "--eval-limit", str(eval_limit), *args_train]
     if layout_file is not None:
@@ -120,8 +121,9 @@ def _train(layout_file: Path | None, data: Path, out: Path, ship: Path, args_tra
     p = argparse.ArgumentParser()
     train.add_arguments(p)
     train.run(p.parse_args(argv))
-    done.write_text(json.dumps(settings) + "\n")
-    return json.loads((out / "report.json").read_text())
+    seconds = round(time.perf_counter() - began, 1)
+    done.write_text(json.dumps({"settings": settings, "seconds": seconds}) + "\n")
+    return json.loads((out / "report.json").read_text()) | {"seconds": seconds}
 
 
 def commission(layout_file: Path | None, out: Path, samples: int, seed: int, workers: int, address: str | None,
@@ -146,15 +148,18 @@ def commission(layout_file: Path | None, out: Path, samples: int, seed: int, wor
     result = {
         "layout": layout.fingerprint, "structure": structure, "model": str(ship), "model_sha256": _sha256(ship),
         "model_bytes": ship.stat().st_size, "parameters": row["parameters"],
-        "data": {k: data[k] for k in ("samples", "seed", "sha256", "labelled", "resumed_from", "samples_per_second")},
+        "data": {k: data[k] for k in ("samples", "seed", "sha256", "labelled", "resumed_from", "samples_per_second",
+                                      "seconds_labelling_all_runs")},
         "held_out": {"samples": report["samples"]["test"], "r": row["r"], "mse": row["mse"],
                      "cell_hit": row["hit_rate"],
                      "first_choice_validity": row["first_choice_validity"], "mlp_success": row["mlp_success"],
                      "planned": row["evaluated"], "length_vs_search": row["length_vs_search"]},
         "drawn": {"seed": scenario_seed, **drawn},
         "inference_us": inference_us(ship, x),
-        "seconds": {"labelling": round(labelled - began, 1), "training": round(trained - labelled, 1),
+        # what the model cost, over the runs that made it (a rerun's own time is in "this_run")
+        "seconds": {"labelling": data["seconds_labelling_all_runs"], "training": report["seconds"],
                     "validation": round(time.perf_counter() - trained, 1)},
+        "this_run": {"labelling_and_assembly": round(labelled - began, 1), "training": round(trained - labelled, 1)},
         "record": record(layout, layout_file) if layout_file is not None else record(layout, Path("(default)")),
     }
     (out / "commissioning.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -176,8 +181,8 @@ def card(r: dict, layout_file: Path | None) -> str:
         "",
         "## The cell",
         "",
-        f"- Workspace {w['lower_m']} .. {w['upper_m']} m, cells of {w['cell_m']} m: a "
-        f"{'x'.join(map(str, w['grid']))} grid, {w['cells_out_of_reach']} cells out of the arm's reach (blocked).",
+        f"- Workspace {w['lower_m']} .. {w['upper_m']} m, cells of {w['cell_m']} m: the grid is "
+        f"{'x'.join(map(str, w['grid']))}, {w['cells_out_of_reach']} of its cells out of the arm's reach (blocked).",
         f"- Robot base {rec['robot_base_m']} m.",
         "",
         "## The network",
@@ -203,11 +208,12 @@ def card(r: dict, layout_file: Path | None) -> str:
         "checked from its samples:",
         f"- the model alone (`mlp` forced): **{d['mlp_alone_success']:.1%}**; auto: **{d['auto_success']:.1%}**; "
         f"unsafe answers: **{d['unsafe']}**.",
-        f"- plan time, the model alone: p50 {d['mlp_ms_p50']:.2f} ms, p99 {d['mlp_ms_p99']:.2f} ms; auto: p50 "
-        f"{d['auto_ms_p50']:.2f} ms, p99 {d['auto_ms_p99']:.2f} ms.",
+        f"- plan time in the validation's Ray workers (beside Ray's own processes, on the machine's cores; not the "
+        f"service's figure, which `make bench` measures): the model alone p50 {d['mlp_ms_p50']:.2f} ms, p99 "
+        f"{d['mlp_ms_p99']:.2f} ms; auto p50 {d['auto_ms_p50']:.2f} ms, p99 {d['auto_ms_p99']:.2f} ms.",
         "",
-        f"Time: labelling {r['seconds']['labelling']:.0f} s, training {r['seconds']['training']:.0f} s, "
-        f"validation {r['seconds']['validation']:.0f} s.",
+        f"Time on this machine: labelling {_seconds(r['seconds']['labelling'])}, training "
+        f"{_seconds(r['seconds']['training'])}, validation {_seconds(r['seconds']['validation'])}.",
         "",
         "## Commissioning record: the safety settings this cell runs with",
         "",
@@ -230,6 +236,10 @@ def card(r: dict, layout_file: Path | None) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _seconds(s: float | None) -> str:
+    return "not recorded (by a run before this was kept)" if s is None else f"{s:.0f} s"
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:

@@ -133,17 +133,24 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     rows = [_sample(d) for k, b, e in spans for d in json.loads(chunk_path(out, k).read_text())[: e - b]]
     arrays = to_arrays(rows, layout.grid)
     digest = write_npz(out / "dataset.npz", arrays)
+    card_path = out / "dataset.card.json"
+    before = json.loads(card_path.read_text()) if card_path.exists() else {}
     card = {**meta, "samples": samples, "resumed_from": len(spans) - len(todo), "chunks": len(spans),
             "labelled": len(todo),
             "workers": workers if address is None else None, "ray_address": address,
-            "seconds_labelling": round(labelling, 2), "seconds_total": round(time.perf_counter() - began, 2),
+            "seconds_labelling": round(labelling, 2),
+            # every run's labelling in this directory, this one's included: what the data set cost [s]
+            # (None when a run before kept no such figure: its time is not known)
+            "seconds_labelling_all_runs": None if before and before.get("seconds_labelling_all_runs") is None else
+            round(before.get("seconds_labelling_all_runs", 0.0) + labelling, 2),
+            "seconds_total": round(time.perf_counter() - began, 2),
             "samples_per_second": round(sum(e - b for _, b, e in todo) / labelling, 1) if labelling > 0 else None,
             "task_seconds_median": round(float(np.median(task_seconds)), 4) if task_seconds else None,
             "task_seconds_sum": round(float(np.sum(task_seconds)), 2),
             "driver_seconds_per_task": round(driver / len(task_seconds), 5) if task_seconds else None,
             "sha256": digest, "grid": {"shape": list(layout.grid.shape), "pitch_m": layout.grid.pitch,
                                        "blocked": len(layout.grid.blocked)}}
-    _write_atomic(out / "dataset.card.json", json.dumps(card, indent=2) + "\n")
+    _write_atomic(card_path, json.dumps(card, indent=2) + "\n")
     return card
 
 

@@ -166,8 +166,11 @@ def evaluate_chunk(layout_json: str, model_bytes: bytes, seed: int, begin: int, 
         answers = {}
         for planner in ("mlp", "auto"):
             req = PlanRequest.model_validate({**body, "planner": planner}, context={"layout": layout})
-            t0 = time.perf_counter()
             resp = plan_request(req, model, layout).model_dump()
+            # timed again: a fresh worker loads each of the planner's compiled kernels the first time a plan takes
+            # its path (~0.1 s from numba's cache), which the service does once at start-up (its warm-up)
+            t0 = time.perf_counter()
+            plan_request(req, model, layout)
             answers[planner] = (resp, (time.perf_counter() - t0) * 1e3)
         (m, m_ms), (a, a_ms) = answers["mlp"], answers["auto"]
         out.append(asdict(Outcome(

@@ -29,8 +29,8 @@ SHIPPED_CELLS = 125  # the grid SINGLE_ALTERNATIVES was set for (paper 4.2's 5x5
 def single_alternatives(grid: Grid) -> int:
     """The best cells proposed one at a time on ``grid``: the shipped grid's share of its cells, never fewer.
 
-    ``SINGLE_ALTERNATIVES`` of the shipped grid's 125, 12 of the 8x6x5 grid's 240 (measured there, on 1,000
-    drawn scenarios: 97.1 % planned by the model alone against 95.4 % with 6, at the same p99 plan time).
+    ``SINGLE_ALTERNATIVES`` of the shipped grid's 125, 12 of the 8x6x5 grid's 240 (measured there with its
+    commissioned model, on 1,000 drawn scenarios: 98.8 % planned by the model alone against 98.1 % with 6).
     """
     return max(SINGLE_ALTERNATIVES, math.ceil(SINGLE_ALTERNATIVES * grid.size / SHIPPED_CELLS))
 

@@ -31,7 +31,7 @@ def test_a_layout_is_commissioned_in_one_command_and_a_rerun_resumes(tmp_path, c
     assert rec["plc_guard"]["box_lower_m"] == [-0.1, -0.1, 0.05] and rec["plc_guard"]["speed_cap_m_s"] == 0.25
     assert rec["stop_deceleration_a_s_m_s2"] > 0 and rec["workspace"]["cells_out_of_reach"] == 34
     card = (out / "model-card.md").read_text()
-    assert "8x6x5 grid" in card and "unsafe answers: **0**" in card and "stopping deceleration a_s" in card
+    assert "the grid is 8x6x5" in card and "unsafe answers: **0**" in card and "stopping deceleration a_s" in card
     assert WaypointModel.load(out / "waypoints.onnx", layout=layout).fingerprint == layout.fingerprint
     trained = (out / "train" / "report.json").stat().st_mtime_ns
     assert main(argv) == 0  # again: nothing labelled, nothing trained

@@ -43,9 +43,9 @@ def test_each_breach_of_the_contract_is_named(answer, breach, named):
 def test_drawn_scenarios_lie_in_the_layout_with_no_end_in_a_cell_out_of_reach(tmp_path):
     (tmp_path / "wide.toml").write_text(WIDE)
     layout = load(tmp_path / "wide.toml")
-    scen = draw(layout, 12, seed=99)
-    assert all(s["oracle_length"] > 0 for s in scen) and 0 < sum(s["direct_blocked"] for s in scen) < 12
-    assert len({s["id"] for s in scen}) == 12
+    scen = draw(layout, 40, seed=99)
+    assert all(s["oracle_length"] > 0 for s in scen) and 4 <= sum(s["direct_blocked"] for s in scen) <= 36
+    assert len({s["id"] for s in scen}) == 40
     for s in scen:
         for end in (s["start"], s["goal"]):
             assert layout.grid.contains(np.array(end), 1e-9)

@@ -3,6 +3,7 @@
 import json
 import os
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -52,6 +53,23 @@ def test_a_users_operator_file_and_task_file_drive_the_cell(tmp_path):
     assert "HTTP Request" not in done.stdout + done.stderr  # request logs stay out of it
     played = (tmp_path / "out" / "operator.jsonl").read_text().splitlines()
     assert json.loads(played[3])["right_wrist"] == [0.3, 0.45, 0.2]  # the file as given is what was played
+
+
+CELLS = Path(__file__).resolve().parents[2] / "cells"
+
+
+def test_the_wide_cell_runs_with_its_commissioned_model_beyond_the_shipped_box(tmp_path):
+    wide = CELLS / "wide"
+    done = _spader_cell("--cell", str(CELLS / "wide.toml"), "--task", str(wide / "task.json"), "--operator",
+                        str(wide / "operator.jsonl"), "--out", str(tmp_path / "out"))
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["goal_reached"] and report["collisions"] == 0 and report["speed_cap_held"]
+    assert report["replans"] >= 1 and report["true_min_separation_m"] >= report["clearance_m"]
+    view = [json.loads(line) for line in (tmp_path / "out" / "view.jsonl").read_text().splitlines()[:50]]
+    assert any(v.get("grid", {}).get("shape") == [8, 6, 5] for v in view)  # the live view draws the layout's grid
+    log = (tmp_path / "out" / "logs" / "serve.log").read_text()
+    assert "falls back to search" not in log, log[-2000:]  # the layout's own model was loaded, not refused
 
 
 def test_a_malformed_operator_file_is_refused_naming_the_line(tmp_path):
