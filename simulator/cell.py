@@ -49,7 +49,7 @@ from .operator import Operator, Trace
 from .production import Production
 from .record import RECORD_FLUSH, arm_speed, contacts, in_motion, tool_speed, true_separation
 from .record import load as record_rows
-from .scenarios import SCENARIOS, Scenario
+from .scenarios import SCENARIOS, Scenario, layout_production
 from .task import Task
 
 STARTUP_TIMEOUT = 60.0  # the longest the four processes may take to come up [s]
@@ -636,9 +636,11 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--attach needs one of --t0 and --t0-file, and --record")
     logging.getLogger("httpx").setLevel(logging.WARNING)
     sc = SCENARIOS[a.scenario]
-    run = CellRun.of(sc, a.timeout)
     try:
         layout = load_layout(a.cell) if a.cell is not None else None
+        if layout is not None and a.scenario == "production":  # the layout's own: its station, fixture and box
+            sc = layout_production(layout)
+        run = CellRun.of(sc, a.timeout)
         if a.operator:
             trace = operator_file.load(a.operator, operator_file.parse_joint_map(a.bvh_map), a.bvh_scale,
                                        operator_file.parse_offset(a.bvh_offset))
@@ -649,7 +651,7 @@ def main(argv: list[str] | None = None) -> int:
                 task = task.model_copy(update={"move_timeout": a.timeout})
             run = CellRun(run.name if a.operator else a.task.stem, run.operator, task, task.duration,
                           operator_seconds=run.operator_seconds)
-    except (operator_file.OperatorFileError, task_file.TaskFileError, LayoutError) as exc:
+    except (operator_file.OperatorFileError, task_file.TaskFileError, LayoutError, ValueError) as exc:
         p.error(str(exc))
     if a.duration is not None:
         run = dataclasses.replace(run, duration=a.duration, operator_seconds=a.duration + 10.0)

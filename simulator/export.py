@@ -15,10 +15,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from service.layout import LayoutError
+from service.layout import load as load_layout
+
 from . import operator as operator_file
 from . import station as station_file
 from . import task as task_file
-from .scenarios import SCENARIOS, SIDES, Scenario, production
+from .scenarios import SCENARIOS, SIDES, Scenario, layout_production, production
 
 
 def export(name: str, out: Path, rate: float = 100.0, fmt: str = "jsonl", sc: Scenario | None = None
@@ -55,6 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--station", type=Path, help="production: draw the operator from this station file")
     e.add_argument("--seed", type=int, help="production: the built-in station's seed")
     e.add_argument("--side", choices=sorted(SIDES), help="production: the side of the cell the bench is on")
+    e.add_argument("--cell", type=Path, help="production: the cell's layout file (docs/layout.md): the operator at "
+                   "its [station] reaching into its first fixture, the task laid out in its box")
     a = p.parse_args(argv)
     if a.action == "list":
         for name, each in sorted(SCENARIOS.items()):
@@ -63,7 +68,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}: {what}")  # noqa: T201
         return 0
     sc: Scenario | None = None
-    if a.station is not None or a.seed is not None or a.side is not None:
+    if a.cell is not None:
+        if a.name != "production" or a.station is not None or a.side is not None:
+            p.error("--cell is for the production scenario, without --station and --side (the layout has its own)")
+        try:
+            sc = layout_production(load_layout(a.cell), a.seed if a.seed is not None else 1)
+        except (LayoutError, ValueError) as exc:
+            p.error(f"--cell {exc}")
+    elif a.station is not None or a.seed is not None or a.side is not None:
         if a.name != "production":
             p.error("--station, --seed and --side are for the production scenario")
         try:

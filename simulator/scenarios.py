@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from service.layout import CellLayout
+
 from .conveyor import BeltLayout
 from .station import Station, operator_of
-from .task import Goal, Task
+from .task import Task
 
 Vec3 = tuple[float, float, float]
 Pose = dict[str, Vec3]
@@ -48,15 +50,19 @@ class Scenario:
     order: str = "fixed"  # ... in the order written, or "any"
     station: Station | None = None  # the operator's station it was drawn from, if any
     belt: BeltLayout | None = None  # a conveyor the PLC drives, and the slots its parts are placed in (pick and place)
+    layout: CellLayout | None = None  # the cell it is laid out in (None: the shipped cell)
 
     @property
     def task(self) -> Task:
-        """The robot's task in this scenario."""
-        if not self.goals:
+        """The robot's task in this scenario (its points in its layout's box)."""
+        if not self.goals and self.layout is None:
             return Task.single(self.start, self.goal, self.move_at)
-        return Task(start=self.start, goals=tuple(Goal(at=g) for g in self.goals), dwell=self.dwell, repeats=None,
-                    first_move_at=self.move_at, move_timeout=25.0, duration=self.duration,
-                    order=self.order)  # type: ignore[arg-type]
+        goals = list(self.goals) or [self.goal]
+        return Task.model_validate({"start": self.start, "goals": [{"at": g} for g in goals], "dwell": self.dwell,
+                                    "repeats": None if self.goals else 1, "first_move_at": self.move_at,
+                                    "move_timeout": 25.0 if self.goals else 40.0,
+                                    "duration": self.duration if self.goals else None, "order": self.order},
+                                   context={"layout": self.layout})
 
     def human_at(self, t: float) -> Pose | None:
         """Head and wrists [m] at scenario time ``t`` [s]; None while nobody is in the cell."""
@@ -284,6 +290,83 @@ def production(seed: int = 1, side: str = "y+", duration: float = PRODUCTION_SEC
 
 
 PRODUCTION = production(name="production")
+
+# Production in another cell (issue 37): the operator at the layout's [station], reaching into its first fixture;
+# the robot's work laid out as the shipped cell's is, from the layout: three goals above the fixture, pulled
+# FIXTURE_INSET into the cell and FIXTURE_RISE above its top, and six feeders and stores at the reachable cell
+# centres farthest from the operator's bench (at least FEEDER_SPACING apart, FEEDER_FROM_BASE from the arm's base, at
+# working heights), written feeder, fixture, feeder, ...
+FIXTURE_INSET, FIXTURE_RISE = 0.07, 0.05  # [m]
+FEEDER_SPACING = 0.2  # [m]
+FEEDER_FROM_BASE = 0.45  # a feeder's horizontal distance from the arm's base, at least: no move folds the arm over it [m]
+FEEDERS = 6
+LAYOUT_LEAN = 0.12  # the head towards the fixture while a hand is in it [m]
+
+
+def layout_station(layout: CellLayout, seed: int = 1, duration: float = PRODUCTION_SECONDS + 10.0) -> Station:
+    """The station of ``layout`` (its [station] and first fixture), timed as the built-in one, by ``seed``."""
+    if layout.station is None or not layout.fixtures:
+        raise ValueError("the layout needs a [station] and a [[fixtures]] entry for a production scenario")
+    f, st = layout.fixtures[0], layout.station
+    centre = (np.array(f.lower) + np.array(f.upper)) / 2.0
+    towards = centre - np.array(st.head)
+    towards[2] = 0.0
+    lean = LAYOUT_LEAN * towards / max(float(np.linalg.norm(towards)), 1e-9) + np.array([0.0, 0.0, -0.05])
+    return Station.model_validate({"seed": seed, "duration": duration, "head": st.head, "left_rest": st.left_rest,
+                                   "right_rest": st.right_rest, "fixture_lower": f.lower, "fixture_upper": f.upper,
+                                   "lean": _v3(lean)}, context={"layout": layout})
+
+
+def layout_production_goals(layout: CellLayout) -> tuple[Vec3, tuple[Vec3, ...]]:
+    """The start and the nine goals of a layout's production task [m] (see ``layout_station``)."""
+    from service.core.arm import reach_shortfall
+
+    assert layout.station is not None and layout.fixtures
+    f, st = layout.fixtures[0], layout.station
+    lo, hi = np.array(f.lower), np.array(f.upper)
+    centre, half = (lo + hi) / 2.0, (hi - lo) / 2.0
+    box_centre = (layout.box_lo + layout.box_hi) / 2.0
+    long_axis = 0 if half[0] >= half[1] else 1
+    short_axis = 1 - long_axis
+    inward = np.zeros(3)
+    inward[short_axis] = np.sign(box_centre[short_axis] - centre[short_axis]) or 1.0
+    fixture = []
+    for t in (-0.6, 0.0, 0.6):
+        g = centre + inward * (half[short_axis] + FIXTURE_INSET)
+        g[long_axis] += t * half[long_axis]
+        g[2] = hi[2] + FIXTURE_RISE
+        fixture.append(np.clip(g, layout.box_lo, layout.box_hi))
+    grid = layout.grid
+    rests = (np.array(st.left_rest) + np.array(st.right_rest)) / 2.0
+    base = np.array(layout.robot.base)
+    free = [c for k, c in enumerate(grid.centres) if not grid.blocked_mask[k] and reach_shortfall(c) <= 0.0
+            and 0.15 <= c[2] <= 0.45 and float(np.linalg.norm((c - base)[:2])) >= FEEDER_FROM_BASE
+            and np.min(np.linalg.norm(np.array(fixture) - c, axis=1)) >= FEEDER_SPACING]
+    free.sort(key=lambda c: -float(np.linalg.norm((c - rests)[:2])))
+    feeders: list[np.ndarray] = []
+    for c in free:
+        if all(float(np.linalg.norm(c - q)) >= FEEDER_SPACING for q in feeders):
+            feeders.append(c)
+        if len(feeders) == FEEDERS:
+            break
+    goals = []
+    for k in range(FEEDERS):
+        goals.append(feeders[k])
+        if k < len(fixture):
+            goals.append(fixture[k])
+    reachable = [c for k, c in enumerate(grid.centres) if not grid.blocked_mask[k]]
+    start = min(reachable, key=lambda c: float(np.linalg.norm(c - box_centre)))
+    return _v3(np.round(start, 4)), tuple(_v3(np.round(g, 4)) for g in goals)
+
+
+def layout_production(layout: CellLayout, seed: int = 1, duration: float = PRODUCTION_SECONDS, order: str = "any",
+                      name: str = "production") -> Scenario:
+    """The production scenario of ``layout``: its operator at its station, drawn with ``seed``; in ``order``."""
+    st = layout_station(layout, seed, duration + 10.0)
+    keys, spans = operator_of(st)
+    start, goals = layout_production_goals(layout)
+    return Scenario(name, start=start, goal=goals[0], keys=keys, transitions=spans, duration=duration, goals=goals,
+                    dwell=COLLAB_DWELL, move_at=1.0, order=order, station=st, layout=layout)
 
 
 # Production with parts (issue 35): the same operator, station and fixture; the FMS's conveyor brings parts along the

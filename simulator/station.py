@@ -20,9 +20,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from service.core.grid import DEFAULT_GRID
+from service.layout import CellLayout
 
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
@@ -69,15 +70,23 @@ class Station(BaseModel):
         return v
 
     @model_validator(mode="after")
-    def _layout(self) -> Station:
+    def _layout(self, info: ValidationInfo) -> Station:
+        """The fixture in the workspace box, the hands at rest outside it: the shipped cell's box or a layout's.
+
+        The layout is the validation's context's (``layout``), if any.
+        """
+        layout = (info.context or {}).get("layout")
+        box_lo, box_hi = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi) if layout is None else (layout.box_lo,
+                                                                                            layout.box_hi)
         lo, hi = np.array(self.fixture_lower), np.array(self.fixture_upper)
         if np.any(lo > hi):
             raise ValueError("fixture_lower: must be below fixture_upper on every axis")
-        if np.any(lo < DEFAULT_GRID.box_lo - 1e-9) or np.any(hi > DEFAULT_GRID.box_hi + 1e-9):
+        if np.any(lo < box_lo - 1e-9) or np.any(hi > box_hi + 1e-9):
             raise ValueError("fixture_lower, fixture_upper: the fixture must lie in the workspace box "
-                             f"[{DEFAULT_GRID.box_lo.tolist()}, {DEFAULT_GRID.box_hi.tolist()}] m")
+                             f"[{box_lo.tolist()}, {box_hi.tolist()}] m")
         for name in ("left_rest", "right_rest"):
-            if DEFAULT_GRID.contains(np.array(getattr(self, name))):
+            p = np.array(getattr(self, name))
+            if np.all(p >= box_lo - 1e-9) and np.all(p <= box_hi + 1e-9):
                 raise ValueError(f"{name}: the hands rest at the operator's own bench, outside the workspace box")
         return self
 
@@ -86,10 +95,10 @@ class StationFileError(ValueError):
     """A malformed station file: the message names the file and the field."""
 
 
-def load(path: Path) -> Station:
-    """The station file at ``path``; raises StationFileError."""
+def load(path: Path, layout: CellLayout | None = None) -> Station:
+    """The station file at ``path`` (in ``layout``'s box; default: the shipped cell's); raises StationFileError."""
     try:
-        return Station.model_validate(json.loads(path.read_text()))
+        return Station.model_validate(json.loads(path.read_text()), context={"layout": layout})
     except (OSError, UnicodeDecodeError) as exc:
         raise StationFileError(f"{path}: cannot be read ({exc})") from None
     except json.JSONDecodeError as exc:
