@@ -265,8 +265,9 @@ def run(args: argparse.Namespace) -> int:
     """``spader commission``: 2 on a bad argument or layout (named), 0 when the model and its card are written."""
     import os
 
-    if args.samples < 20 or args.scenarios < 1 or args.epochs < 1:
-        sys.stderr.write("spader commission: --samples must be at least 20, --scenarios and --epochs at least 1\n")
+    if args.samples < 20 or args.scenarios < 1 or args.epochs < 1 or (args.workers is not None and args.workers < 1):
+        sys.stderr.write("spader commission: --samples must be at least 20, --scenarios, --epochs and --workers at "
+                         "least 1\n")
         return 2
     try:
         r = commission(args.cell, args.out, args.samples, args.seed, args.workers or os.cpu_count() or 1,
