@@ -51,3 +51,15 @@ def test_a_bad_layout_is_named_and_nothing_is_written(tmp_path, capsys):
     cell.write_text(WIDE.replace("cell = 0.1", "cell = 0.07"))
     assert main(["commission", str(cell), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
     assert "workspace.cell" in capsys.readouterr().err and not (tmp_path / "out").exists()
+
+
+def test_the_shipped_cell_is_commissioned_with_the_shipped_model_s_structure(tmp_path):
+    from service.layout import DEFAULT_LAYOUT
+
+    out = tmp_path / "default"
+    assert main(["commission", "--out", str(out), "--samples", "600", "--epochs", "1", "--scenarios", "10",
+                 "--eval-limit", "10", "--workers", "1", "--no-progress"]) == 0
+    r = json.loads((out / "commissioning.json").read_text())
+    assert r["structure"] == "sets" and r["layout"] == DEFAULT_LAYOUT.fingerprint and r["record"]["plc_guard"] is None
+    assert WaypointModel.load(out / "waypoints.onnx", layout=DEFAULT_LAYOUT).fingerprint == DEFAULT_LAYOUT.fingerprint
+    assert "the grid is 5x5x5" in (out / "model-card.md").read_text()
