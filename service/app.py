@@ -44,6 +44,8 @@ from .control import (
     scheduling,
     warm_up,
 )
+from .layout import serve as serve_layout
+from .layout import served
 from .limits import BodySizeLimit
 from .metrics import METRICS
 from .mlp import load_or_warn
@@ -175,7 +177,7 @@ ops = APIRouter(tags=["operations"])
 @planning.post("/plan", response_model=PlanResponse)
 async def post_plan(req: PlanRequest, request: Request) -> PlanResponse:
     """The `spader plan` contract over HTTP."""
-    return await asyncio.to_thread(plan_request, req, request.app.state.model)
+    return await asyncio.to_thread(plan_request, req, request.app.state.model, served())
 
 
 def _rejected(problem: str) -> RequestValidationError:
@@ -232,9 +234,6 @@ async def post_move(
     PLC's job table (``SPADER_MOVE_SOURCE=plc``): a running job is never superseded from here.
     """
     c, now = loop.controller, loop.clock.now()
-    problems = req.layout_problems(c.settings.layout) if req.pick is None else []
-    if problems:
-        raise RequestValidationError([_rejected(p).errors()[0] for p in problems])
     try:
         if req.pick is not None:
             move = c.pick(req.pick, idempotency_key, now)
@@ -340,6 +339,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                   description="Safe robot motion in a cell shared with a person. SI units, cell frame, z up.")
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
+    serve_layout((settings or get_settings()).layout)  # the bodies' goals and ends are checked in the cell's box
     app.add_exception_handler(RequestValidationError, _invalid)  # type: ignore[arg-type]
     app.add_exception_handler(StarletteHTTPException, _http_error)  # type: ignore[arg-type]
     app.add_middleware(BodySizeLimit, max_bytes=(settings or get_settings()).max_body_bytes)

@@ -238,6 +238,21 @@ class CellLayout(BaseModel):
 
 
 DEFAULT_LAYOUT = CellLayout()
+_SERVED: list[CellLayout] = [DEFAULT_LAYOUT]
+
+
+def serve(layout: CellLayout) -> None:
+    """Make ``layout`` this process's cell (the service runs one): requests validated without one are checked in it.
+
+    The HTTP API's bodies are validated by FastAPI, which passes no validation context; ``create_app`` calls this
+    with its settings' layout, so that a move's goals and a plan's ends are checked in the cell's own box.
+    """
+    _SERVED[0] = layout
+
+
+def served() -> CellLayout:
+    """The process's cell (``serve``; the shipped cell until then)."""
+    return _SERVED[0]
 
 
 def load(path: Path | str) -> CellLayout:

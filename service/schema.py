@@ -23,10 +23,9 @@ from pydantic import (
 from .core.arm import reach_shortfall
 from .core.envelope import DEFAULT_CLEARANCE, KEYPOINTS
 from .core.fusion import ANCHORS
-from .core.grid import DEFAULT_GRID
 from .core.parts import DEFAULT_PART_CLEARANCE, ON_TRACK_TOLERANCE
 from .core.trajectory import DEFAULT_MAX_ACCELERATION, MAX_SPEED_CAP
-from .layout import CellLayout
+from .layout import DEFAULT_LAYOUT, CellLayout, served
 
 
 def _three_coordinates(v: object) -> object:
@@ -176,11 +175,9 @@ class PlanRequest(BaseModel):
 
         In a layout, a goal in a cell out of the arm's reach is refused too.
         """
-        layout = (info.context or {}).get("layout")
-        if layout is None:
-            return _in_box(v, DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi)
+        layout = _layout_of(info)
         _in_box(v, layout.box_lo, layout.box_hi)
-        problem = layout.goal_problem(np.asarray(v, float)) if info.field_name == "goal" else None
+        problem = _blocked_cell(layout, v) if info.field_name == "goal" else None
         if problem is not None:
             raise ValueError(problem)
         return v
@@ -287,8 +284,32 @@ class HumanUpdate(BaseModel):
 MAX_ALTERNATIVES = 16  # goals a move may offer [-]
 
 
-def _move_goal(v: list[float]) -> list[float]:
-    """A goal of a move: within the arm's reach (the cell's box is the service's: ``MoveRequest.box_problems``)."""
+def _layout_of(info: ValidationInfo) -> CellLayout:
+    """The layout a request is validated in: its context's, or without a context the process's cell.
+
+    A context's ``layout`` None is the shipped cell (``spader plan`` without ``--cell``); FastAPI's bodies come
+    without a context, and are checked in the cell the service runs (``service.layout.served``).
+    """
+    if info.context is not None and "layout" in info.context:
+        return info.context["layout"] or DEFAULT_LAYOUT
+    return served()
+
+
+def _blocked_cell(layout: CellLayout, v: list[float]) -> str | None:
+    """Why ``v`` [m] (in the box) is refused as a goal in ``layout``: a cell of it out of reach, or None.
+
+    The shipped cell has none, and its reach check is not run for it (it would cost a request its first IK).
+    """
+    return None if layout is DEFAULT_LAYOUT else layout.goal_problem(np.asarray(v, float))
+
+
+def _move_goal(v: list[float], info: ValidationInfo) -> list[float]:
+    """A goal of a move: inside the cell's box, not in a cell of it out of reach, within the arm's reach."""
+    layout = _layout_of(info)
+    v = _in_box(v, layout.box_lo, layout.box_hi)
+    problem = _blocked_cell(layout, v)
+    if problem is not None:
+        raise ValueError(problem)
     short = reach_shortfall(np.array(v, dtype=float))
     if short > 0.0:
         raise ValueError(f"is out of the arm's reach within its joint limits (by {short:.3f} m)")
@@ -332,24 +353,6 @@ class MoveRequest(BaseModel):
     def targets(self) -> list[list[float]]:
         """The goals offered, one or more [m]."""
         return [self.goal] if self.goal is not None else list(self.goals or [])
-
-    def layout_problems(self, layout: CellLayout) -> list[str]:
-        """Each offered goal outside ``layout``'s box or in a cell of it out of reach, as ``field: problem``."""
-        if self.goal is not None:
-            named = [("goal", self.goal)]
-        else:
-            named = [(f"goals.{k}", g) for k, g in enumerate(self.goals or [])]
-        out = []
-        for field, g in named:
-            try:
-                _in_box(list(g), layout.box_lo, layout.box_hi)
-            except ValueError as exc:
-                out.append(f"{field}: {exc}")
-                continue
-            problem = layout.goal_problem(np.asarray(g, float))
-            if problem is not None:
-                out.append(f"{field}: {problem}")
-        return out
 
 
 class Switch(BaseModel):

@@ -100,7 +100,7 @@ def cell_view(loop: ControlLoop, lateness_window: float | None = None) -> dict[s
 def layout_view(layout: CellLayout) -> dict[str, Any]:
     """The cell's box and grid as the view draws them: corners and cell [m], cells per axis."""
     w = layout.workspace
-    return {"lower": list(w.lower), "upper": list(w.upper), "cell": w.cell, "shape": list(layout.grid.shape)}
+    return {"lower": list(w.lower), "upper": list(w.upper), "cell": w.cell, "shape": list(w.shape)}
 
 
 def _parts_view(c: Controller, now: float) -> dict[str, Any] | None:

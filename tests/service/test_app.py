@@ -252,3 +252,7 @@ def test_a_service_of_another_layout_takes_goals_in_its_own_box_and_says_which_l
         bad = c.post("/v1/moves", json={"goals": [[0.6, 0.0, 0.3], [0.3, 0.52, 0.3]]})
         assert bad.status_code == 422 and "goals.1: y = 0.52 m is outside the workspace box" in bad.json()["error"]
         assert c.get("/healthz").json()["model"] is False  # the layout's model is missing: none, and it says so
+        plan = c.post("/v1/plan", json={"start": [0.6, 0.0, 0.3], "goal": [0.0, 0.3, 0.3]})  # in its own box
+        assert plan.status_code == 200 and plan.json()["ok"], plan.text
+        far = c.post("/v1/plan", json={"start": [0.75, 0.0, 0.3], "goal": [0.0, 0.3, 0.3]})
+        assert far.status_code == 422 and "start.0" not in far.json()["error"] and "x = 0.75 m" in far.json()["error"]
