@@ -207,7 +207,8 @@ def card(r: dict, layout_file: Path | None) -> str:
         f"{d['scenarios']:,} scenarios drawn for the layout (seed {d['seed']}, never seen in training), each answer "
         "checked from its samples:",
         f"- the model alone (`mlp` forced): **{d['mlp_alone_success']:.1%}**; auto: **{d['auto_success']:.1%}**; "
-        f"unsafe answers: **{d['unsafe']}**.",
+        f"unsafe answers: **{d['unsafe']}**. Each scenario is drawn solvable by the search planner, auto's last "
+        "resort, so auto's figure checks the chain; the model alone is the model's measure.",
         f"- plan time in the validation's Ray workers (beside Ray's own processes, on the machine's cores; not the "
         f"service's figure, which `make bench` measures): the model alone p50 {d['mlp_ms_p50']:.2f} ms, p99 "
         f"{d['mlp_ms_p99']:.2f} ms; auto p50 {d['auto_ms_p50']:.2f} ms, p99 {d['auto_ms_p99']:.2f} ms.",
