@@ -298,7 +298,7 @@ PRODUCTION = production(name="production")
 # working heights), written feeder, fixture, feeder, ...
 FIXTURE_INSET, FIXTURE_RISE = 0.07, 0.05  # [m]
 FEEDER_SPACING = 0.2  # [m]
-FEEDER_FROM_BASE = 0.45  # a feeder's horizontal distance from the arm's base, at least: no move folds the arm over it [m]
+FEEDER_FROM_BASE = 0.45  # a feeder's least distance from the arm's base across the floor: no move folds it over it [m]
 FEEDERS = 6
 LAYOUT_LEAN = 0.12  # the head towards the fixture while a hand is in it [m]
 
