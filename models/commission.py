@@ -58,26 +58,11 @@ def structure_for(layout: CellLayout, hidden: str | None) -> tuple[str, list[str
 
 def inference_us(path: Path, x: np.ndarray, repeats: int = LATENCY_REPEATS) -> dict:
     """Median and p99 [us] of one single-request onnxruntime inference of ``path`` on one thread."""
-    import onnxruntime as ort
-
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    opts.inter_op_num_threads = 1
-    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-    name = sess.get_inputs()[0].name
-    rows = x.astype(np.float32)
-    for k in range(50):
-        sess.run(None, {name: rows[k % len(rows)][None]})
-    t = np.empty(repeats)
-    for k in range(repeats):
-        row = rows[k % len(rows)][None]
-        t0 = time.perf_counter()
-        sess.run(None, {name: row})
-        t[k] = time.perf_counter() - t0
-    return {"p50": round(float(np.median(t)) * 1e6, 1), "p99": round(float(np.percentile(t, 99)) * 1e6, 1)}
+    t = train.onnx_latencies_us(path, x, repeats)
+    return {"p50": round(float(np.median(t)), 1), "p99": round(float(np.percentile(t, 99)), 1)}
 
 
-def record(layout: CellLayout, layout_file: Path) -> dict:
+def record(layout: CellLayout, layout_file: Path | None) -> dict:
     """The commissioning record of the layout's safety settings, as the service runs them (its settings)."""
     from service.core.envelope import DEFAULT_CLEARANCE
     from service.core.trajectory import MAX_SPEED_CAP
@@ -86,7 +71,8 @@ def record(layout: CellLayout, layout_file: Path) -> dict:
     s = Settings()
     plc = layout.plc
     return {
-        "layout_file": str(layout_file), "layout_sha256": _sha256(layout_file) if layout_file.is_file() else None,
+        "layout_file": None if layout_file is None else str(layout_file),
+        "layout_sha256": None if layout_file is None else _sha256(layout_file),
         "layout_fingerprint": layout.fingerprint,
         "workspace": {"lower_m": list(layout.workspace.lower), "upper_m": list(layout.workspace.upper),
                       "cell_m": layout.workspace.cell, "grid": list(layout.grid.shape),
@@ -111,8 +97,9 @@ def _train(layout_file: Path | None, data: Path, out: Path, ship: Path, args_tra
     settings = {"data_sha256": _sha256(data), "args": args_train, "seed": seed, "epochs": epochs,
                 "patience": patience, "eval_limit": eval_limit}
     done = out / "commission-train.json"
-    if done.is_file() and ship.is_file() and json.loads(done.read_text())["settings"] == settings:
-        return json.loads((out / "report.json").read_text()) | {"seconds": json.loads(done.read_text())["seconds"]}
+    before = json.loads(done.read_text()) if done.is_file() else {}
+    if ship.is_file() and before.get("settings") == settings:
+        return json.loads((out / "report.json").read_text()) | {"seconds": before["seconds"]}
     began = time.perf_counter()
     argv = ["--data", str(data), "--out", str(out), "--ship", str(ship), "--seed", str(seed), "--epochs",
             str(epochs), "--patience", str(patience), "--eval-limit", str(eval_limit), *args_train]
@@ -160,7 +147,7 @@ def commission(layout_file: Path | None, out: Path, samples: int, seed: int, wor
         "seconds": {"labelling": data["seconds_labelling_all_runs"], "training": report["seconds"],
                     "validation": round(time.perf_counter() - trained, 1)},
         "this_run": {"labelling_and_assembly": round(labelled - began, 1), "training": round(trained - labelled, 1)},
-        "record": record(layout, layout_file) if layout_file is not None else record(layout, Path("(default)")),
+        "record": record(layout, layout_file),
     }
     (out / "commissioning.json").write_text(json.dumps(result, indent=2) + "\n")
     (out / "validation.jsonl").write_text("".join(json.dumps(o) + "\n" for o in outcomes))

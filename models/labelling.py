@@ -67,11 +67,6 @@ def _same_labelling(before: dict, now: dict) -> bool:
     return all(before.get(k) == v for k, v in now.items() if k != "generator" or "generator" in before)
 
 
-def _rows_in(path: Path) -> int:
-    """How many samples the chunk file ``path`` holds (0: none yet)."""
-    return len(json.loads(path.read_text())) if path.exists() else 0
-
-
 def chunk_path(out: Path, k: int) -> Path:
     """The file of chunk ``k``."""
     return out / "chunks" / f"{k:07d}.json"
@@ -96,11 +91,13 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     spans = [(k, b, min(b + chunk, samples)) for k, b in enumerate(range(0, samples, chunk))]
     meta = {"fingerprint": layout.fingerprint, "seed": seed, "chunk": chunk, "generator": GENERATOR_VERSION}
     meta_path = out / "labelling.json"
-    if meta_path.exists() and _same_labelling(json.loads(meta_path.read_text()), meta) is False:
+    if meta_path.exists() and not _same_labelling(json.loads(meta_path.read_text()), meta):
         raise ValueError(f"{out}: it holds chunks of another labelling ({meta_path.read_text().strip()}); "
                          "use another --out")
     _write_atomic(meta_path, json.dumps(meta) + "\n")
-    todo = [s for s in spans if _rows_in(chunk_path(out, s[0])) < s[2] - s[1]]
+    # each chunk file read once: what it holds decides what is labelled, and the data set is assembled from it
+    have = {k: json.loads(chunk_path(out, k).read_text()) for k, _, _ in spans if chunk_path(out, k).exists()}
+    todo = [s for s in spans if len(have.get(s[0], ())) < s[2] - s[1]]
     began = time.perf_counter()
     task_seconds: list[float] = []  # each task's own time [s]
     driver = 0.0  # the driver's time taking the results and writing the chunks [s]
@@ -120,6 +117,7 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
                     k = pending.pop(ref)
                     rows, seconds = ray.get(ref)
                     _write_atomic(chunk_path(out, k), json.dumps(rows))
+                    have[k] = rows
                     task_seconds.append(seconds)
                     driver += time.perf_counter() - t0
                     bar.update(1)
@@ -130,7 +128,7 @@ def label(layout: CellLayout, out: Path, samples: int, seed: int, workers: int =
     else:
         labelling = 0.0
     # a chunk labelled for a larger data set holds these samples first: sample i is the same whatever the size
-    rows = [_sample(d) for k, b, e in spans for d in json.loads(chunk_path(out, k).read_text())[: e - b]]
+    rows = [_sample(d) for k, b, e in spans for d in have[k][: e - b]]
     arrays = to_arrays(rows, layout.grid)
     digest = write_npz(out / "dataset.npz", arrays)
     card_path = out / "dataset.card.json"

@@ -274,6 +274,11 @@ def export_onnx(model, path: Path, x_check: np.ndarray, fingerprint: str | None 
 
 def onnx_latency_us(path: Path, x: np.ndarray, repeats: int = 300) -> float:
     """Median onnxruntime time [us] of one single-sample inference."""
+    return float(np.median(onnx_latencies_us(path, x, repeats)))
+
+
+def onnx_latencies_us(path: Path, x: np.ndarray, repeats: int = 300) -> np.ndarray:
+    """Each of ``repeats`` single-sample onnxruntime inferences of ``path`` on one thread, warm [us]."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
@@ -289,7 +294,7 @@ def onnx_latency_us(path: Path, x: np.ndarray, repeats: int = 300) -> float:
         t0 = time.perf_counter()
         sess.run(None, {"grid": row})
         t.append(time.perf_counter() - t0)
-    return float(np.median(t) * 1e6)
+    return np.asarray(t) * 1e6
 
 
 def planner_metrics(pred: np.ndarray, scen: list[dict], search_len: list[float | None],

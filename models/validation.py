@@ -146,7 +146,10 @@ def _model(model_bytes: bytes, layout: CellLayout):  # noqa: ANN202 - service.ml
     if key not in _MODELS:
         path = Path(tempfile.gettempdir()) / f"spader-validate-{key[:16]}-{os.getpid()}.onnx"
         path.write_bytes(model_bytes)
-        _MODELS[key] = WaypointModel.load(path, layout=layout)
+        try:
+            _MODELS[key] = WaypointModel.load(path, layout=layout)
+        finally:
+            path.unlink(missing_ok=True)  # the session holds the model: the file is not needed again
     return _MODELS[key]
 
 

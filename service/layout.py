@@ -177,9 +177,15 @@ class CellLayout(BaseModel):
 
     @cached_property
     def grid(self) -> Grid:
-        """The grid: the workspace's cells, cell (1, 1, 1) the lowest; those out of reach blocked."""
+        """The grid: the workspace's cells, cell (1, 1, 1) the lowest; those out of reach blocked.
+
+        The shipped cell's is ``DEFAULT_GRID`` itself, without its reach check run (every one of its centres is in
+        reach: ``tests/service/test_layout.py`` runs the check): a request or a start-up in it never pays the IK.
+        """
         origin = np.array(self.workspace.lower) - 0.5 * self.workspace.cell
         plain = Grid(self.workspace.shape, self.workspace.cell, tuple(float(c) for c in origin))  # type: ignore[arg-type]
+        if plain == DEFAULT_GRID and np.allclose(self.robot.base, ARM_BASE):
+            return DEFAULT_GRID
         return replace(plain, blocked=tuple(int(i) for i in np.flatnonzero(self._unreachable_in(plain))))
 
     @property

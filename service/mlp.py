@@ -60,7 +60,7 @@ class WaypointModel:
         """
         import onnxruntime as ort
 
-        if layout is not None and layout is not DEFAULT_LAYOUT:
+        if layout is not None:
             grid = layout.grid
 
         path = Path(path)

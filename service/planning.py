@@ -11,7 +11,7 @@ from .core.envelope import build_envelope
 from .core.grid import DEFAULT_GRID, Grid
 from .core.parts import Part, Payload
 from .core.pipeline import PlanProblem, PlanResult, PlanStatus, WaypointProposer, plan
-from .layout import DEFAULT_LAYOUT, CellLayout
+from .layout import CellLayout
 from .schema import PlanRequest, PlanResponse, Segment, describe_validation_error
 
 
@@ -68,7 +68,7 @@ def response_from_result(result: PlanResult, sample_period: float) -> PlanRespon
 def plan_request(req: PlanRequest, proposer: WaypointProposer | None = None,
                  layout: CellLayout | None = None) -> PlanResponse:
     """Plan one validated request (in ``layout``'s grid, when given)."""
-    problem = problem_from_request(req, DEFAULT_GRID if layout is None or layout is DEFAULT_LAYOUT else layout.grid)
+    problem = problem_from_request(req, DEFAULT_GRID if layout is None else layout.grid)
     return response_from_result(plan(problem, req.planner, proposer), req.sample_period)
 
 

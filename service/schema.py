@@ -177,7 +177,7 @@ class PlanRequest(BaseModel):
         """
         layout = _layout_of(info)
         _in_box(v, layout.box_lo, layout.box_hi)
-        problem = _blocked_cell(layout, v) if info.field_name == "goal" else None
+        problem = layout.goal_problem(np.asarray(v, float)) if info.field_name == "goal" else None
         if problem is not None:
             raise ValueError(problem)
         return v
@@ -295,19 +295,11 @@ def _layout_of(info: ValidationInfo) -> CellLayout:
     return served()
 
 
-def _blocked_cell(layout: CellLayout, v: list[float]) -> str | None:
-    """Why ``v`` [m] (in the box) is refused as a goal in ``layout``: a cell of it out of reach, or None.
-
-    The shipped cell has none, and its reach check is not run for it (it would cost a request its first IK).
-    """
-    return None if layout is DEFAULT_LAYOUT else layout.goal_problem(np.asarray(v, float))
-
-
 def _move_goal(v: list[float], info: ValidationInfo) -> list[float]:
     """A goal of a move: inside the cell's box, not in a cell of it out of reach, within the arm's reach."""
     layout = _layout_of(info)
     v = _in_box(v, layout.box_lo, layout.box_hi)
-    problem = _blocked_cell(layout, v)
+    problem = layout.goal_problem(np.asarray(v, float))
     if problem is not None:
         raise ValueError(problem)
     short = reach_shortfall(np.array(v, dtype=float))

@@ -13,7 +13,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from gateway.client import EventLoop, Port
 
 from .core.envelope import DEFAULT_CLEARANCE, hand_sphere_radius
-from .core.grid import DEFAULT_GRID, Grid
+from .core.grid import Grid
 from .core.ssm import DEFAULT_INTRUSION, SsmParameters
 from .layout import DEFAULT_LAYOUT, CellLayout, LayoutError
 from .layout import load as load_layout
@@ -157,7 +157,7 @@ class Settings(BaseSettings):
     @property
     def grid(self) -> Grid:
         """The layout's grid: the planning box, its cells, those out of reach blocked (the shipped cell: none)."""
-        return DEFAULT_GRID if self._layout is DEFAULT_LAYOUT else self._layout.grid
+        return self._layout.grid
 
     @property
     def box_lo(self) -> np.ndarray:

@@ -22,8 +22,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-from service.core.grid import DEFAULT_GRID
-from service.layout import CellLayout
+from service.layout import DEFAULT_LAYOUT, CellLayout
 
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
@@ -76,8 +75,7 @@ class Station(BaseModel):
         The layout is the validation's context's (``layout``), if any.
         """
         layout = (info.context or {}).get("layout")
-        box_lo, box_hi = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi) if layout is None else (layout.box_lo,
-                                                                                            layout.box_hi)
+        box_lo, box_hi = (layout or DEFAULT_LAYOUT).box_lo, (layout or DEFAULT_LAYOUT).box_hi
         lo, hi = np.array(self.fixture_lower), np.array(self.fixture_upper)
         if np.any(lo > hi):
             raise ValueError("fixture_lower: must be below fixture_upper on every axis")

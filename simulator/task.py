@@ -38,8 +38,7 @@ from pydantic import (
 )
 
 from service.core.arm import reach_shortfall
-from service.core.grid import DEFAULT_GRID
-from service.layout import CellLayout
+from service.layout import DEFAULT_LAYOUT, CellLayout
 
 Vec3 = tuple[float, float, float]
 
@@ -47,7 +46,7 @@ Vec3 = tuple[float, float, float]
 def _in_box(v: Vec3, info: ValidationInfo) -> Vec3:
     """In the workspace box: the shipped cell's, or that of the layout in the validation's context (``layout``)."""
     layout = (info.context or {}).get("layout")
-    lo, hi = (DEFAULT_GRID.box_lo, DEFAULT_GRID.box_hi) if layout is None else (layout.box_lo, layout.box_hi)
+    lo, hi = (layout or DEFAULT_LAYOUT).box_lo, (layout or DEFAULT_LAYOUT).box_hi
     if not all(math.isfinite(c) for c in v):
         raise ValueError("must be three finite numbers [m]")
     for axis, c, a, b in zip("xyz", v, lo, hi, strict=True):

@@ -50,6 +50,9 @@ def test_the_default_layout_is_today_s_cell_and_a_file_of_it_has_its_fingerprint
     same = load(_file(tmp_path, TODAY))
     assert same.fingerprint == DEFAULT_LAYOUT.fingerprint and len(same.fingerprint) == 16
     assert int(DEFAULT_LAYOUT.unreachable.sum()) < g.size // 4  # the strip next to the base, partly
+    # the shipped grid is taken as it is, its reach check not run: it holds, every centre in reach
+    assert g is DEFAULT_GRID and same.grid is DEFAULT_GRID
+    assert not DEFAULT_LAYOUT._unreachable_in(DEFAULT_GRID).any()
 
 
 def test_the_wide_cell_has_240_cells_and_34_of_their_centres_out_of_reach(tmp_path):
