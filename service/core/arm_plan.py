@@ -223,7 +223,7 @@ def judge_arm(problem: PlanProblem, arm: ArmProblem, proposer: WaypointProposer 
             break  # another candidate would take the plan past its budget: the ones judged are ranked
         asked.append(clearance)
         result = plan(replace(problem, clearance=clearance), "auto" if detour == 0.0 else "mlp",
-                      proposer if detour == 0.0 else _first_proposals(proposer))
+                      proposer if detour == 0.0 else _first_proposals(proposer), refined=False)
         first = first if first is not None else result
         if not result.ok or result.trajectory is None:
             rejected.append(Candidate(detour, "none", 0.0, float("inf"), None, float("-inf"),

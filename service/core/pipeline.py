@@ -24,6 +24,7 @@ from functools import cached_property, partial
 
 import numpy as np
 
+from . import refine
 from .envelope import DEFAULT_CLEARANCE, Envelope
 from .geometry import FloatArray, vector_norm
 from .grid import DEFAULT_GRID, Grid
@@ -41,6 +42,7 @@ from .trajectory import (
 from .verify import Verification, verify
 
 AUTO_MLP_CANDIDATES = 2  # learned proposals tried by auto before search (forced mlp tries all) [-]
+REFINED_TRIES = 3  # refined moves of one proposal realised by the model alone, shortest first [-]
 CORNER_SPEEDS = (0.6, 0.0)  # corner-speed shares tried through waypoints, smooth first [-]
 STRATEGIES = ("auto", "direct", "search", "mlp")
 
@@ -220,6 +222,19 @@ class _Checks:
         return self._done[key]
 
 
+def _refined(problem: PlanProblem, waypoints: FloatArray) -> list[FloatArray]:
+    """``core.refine.in_cell_moves`` of a proposal that did not verify (the direct move: from its nearest cell)."""
+    g = problem.grid
+    wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+    if len(wps) == 0:
+        if problem.envelope.is_empty:
+            return []
+        wps = refine.nearest(problem.start, problem.goal, problem.envelope.distance,
+                             lambda p: g.centre(g.cell_of(p)))
+    return refine.in_cell_moves(problem.start, problem.goal, wps, g.pitch, g.box_lo, g.box_hi,
+                                partial(_polylines_clear, problem))
+
+
 def _polyline_clear(problem: PlanProblem, waypoints: FloatArray) -> bool:
     """``_polylines_clear`` for one candidate (k, 3) [m]: one distance call on its segments."""
     if problem.envelope.is_empty:
@@ -325,8 +340,13 @@ def _failure(status: PlanStatus, reason: str, timer: _Timer, t_start: float) -> 
     return PlanResult(status, reason, "none", timings_us=timer.us)
 
 
-def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointProposer | None = None) -> PlanResult:
-    """Plan a verified trajectory for ``problem`` with ``strategy`` (see module docstring)."""
+def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointProposer | None = None,
+         refined: bool = True) -> PlanResult:
+    """Plan a verified trajectory for ``problem`` with ``strategy`` (see module docstring).
+
+    ``refined``: the model alone (``mlp``), when none of its proposals verifies, tries them again with
+    their waypoints moved within their cells (``core.refine``); a caller with other options may skip it.
+    """
     timer = _Timer()
     t_start = t = time.perf_counter()
     if strategy not in STRATEGIES:
@@ -387,13 +407,23 @@ def plan(problem: PlanProblem, strategy: str = "auto", proposer: WaypointPropose
         candidates = proposer(problem)
         if strategy == "auto":
             candidates = itertools.islice(candidates, AUTO_MLP_CANDIDATES)
+        tried = []
         for candidate in candidates:
             r = realise(problem, candidate, checks)
             if r is not None:
                 timer.add("mlp", t)
                 return done("mlp", r, np.asarray(candidate).reshape(-1, 3))
+            tried.append(np.asarray(candidate).reshape(-1, 3))
         t = timer.add("mlp", t)
         if strategy == "mlp":
+            # the model alone has no search behind it: its cells again, each waypoint's place refined (core.refine)
+            for candidate in tried if refined else []:
+                for moved in _refined(problem, candidate)[:REFINED_TRIES]:
+                    r = realise(problem, moved, checks)
+                    if r is not None:
+                        timer.add("refine", t)
+                        return done("mlp", r, candidate)
+            timer.add("refine", t)
             return _failure(PlanStatus.NO_SAFE_PATH, "no waypoint proposal of the model verified", timer, t_start)
     found = search_path(problem.start, problem.goal, obstacle_envelope(problem), problem.clearance, problem.grid)
     t = timer.add("search", t)
