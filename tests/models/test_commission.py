@@ -10,9 +10,37 @@ from service.layout import load
 from service.mlp import WaypointModel
 from tests.service.test_layout import WIDE
 
-pytestmark = pytest.mark.slow  # Ray's processes, PyTorch
+# A 4x4x3 cell in the shipped one's place, small enough for the fast subset to commission end to end.
+TINY = """
+[workspace]
+lower = [0.1, 0.1, 0.15]
+upper = [0.5, 0.5, 0.45]
+cell = 0.1
+[robot]
+base = [0.3, -0.25, 0.0]
+[plc]
+box_lower = [0.1, 0.1, 0.15]
+box_upper = [0.5, 0.5, 0.45]
+speed_cap = 0.25
+"""
 
 
+def test_a_tiny_layout_is_commissioned_end_to_end(tmp_path):
+    """Label (Ray), train (PyTorch), validate and card: the one command, at the least size, in the fast subset."""
+    cell = tmp_path / "tiny.toml"
+    cell.write_text(TINY)
+    out = tmp_path / "tiny"
+    assert main(["commission", str(cell), "--out", str(out), "--samples", "64", "--epochs", "1", "--hidden", "16",
+                 "--scenarios", "6", "--eval-limit", "4", "--workers", "1", "--no-progress"]) == 0
+    r = json.loads((out / "commissioning.json").read_text())
+    layout = load(cell)
+    assert r["layout"] == layout.fingerprint and r["data"]["samples"] == 64 and r["structure"] == "16"
+    assert r["drawn"]["scenarios"] == 6 and r["drawn"]["unsafe"] == 0 and r["drawn"]["auto_success"] == 1.0
+    assert "the grid is 4x4x3" in (out / "model-card.md").read_text()
+    assert WaypointModel.load(out / "waypoints.onnx", layout=layout).fingerprint == layout.fingerprint
+
+
+@pytest.mark.slow  # Ray's processes, PyTorch, a model of the 8x6x5 cell
 def test_a_layout_is_commissioned_in_one_command_and_a_rerun_resumes(tmp_path, capsys):
     cell = tmp_path / "wide.toml"
     cell.write_text(WIDE)
@@ -53,6 +81,7 @@ def test_a_bad_layout_is_named_and_nothing_is_written(tmp_path, capsys):
     assert "workspace.cell" in capsys.readouterr().err and not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_the_shipped_cell_is_commissioned_with_the_shipped_model_s_structure(tmp_path):
     from service.layout import DEFAULT_LAYOUT
 
