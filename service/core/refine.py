@@ -5,7 +5,7 @@ centre. The grid marks a cell as an obstacle only when its centre lies in the in
 envelope, and the start and the goal need not stand at their centres, so a proposal that
 is right on the grid can still pass too near the person on the continuous scene. Its
 refinement keeps the proposal's cells and moves one waypoint at a time over a lattice
-within its own cell (``CELL_LATTICE`` steps a pitch, at most half a pitch from the
+within its own cell (``CELL_LATTICE``: quarter-pitch steps, at most half a pitch from the
 centre, so it stays in the cell the network chose); a proposal with no waypoint (the
 direct move) gets one in the cell where the straight line comes nearest the person. The
 moves whose polylines keep the clearance come shortest first; each is only a proposal,
