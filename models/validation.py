@@ -17,6 +17,7 @@ envelope at every sample; and its samples are continuous. An ok answer with a pr
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import os
 import tempfile
@@ -150,6 +151,10 @@ def _model(model_bytes: bytes, layout: CellLayout):  # noqa: ANN202 - service.ml
             _MODELS[key] = WaypointModel.load(path, layout=layout)
         finally:
             path.unlink(missing_ok=True)  # the session holds the model: the file is not needed again
+        # The worker's modules, kernels and model (~140,000 objects) out of the collector's scans: a full collection
+        # of them costs ~90 ms of CPU and came about once in 120 plans, in the middle of a timed one
+        gc.collect()
+        gc.freeze()
     return _MODELS[key]
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ctypes
+import gc
 import logging
 import multiprocessing
 import os
@@ -182,6 +183,11 @@ def _start_worker(model_path: str | None, niceness: int, parent: int, realtime_p
     model, _ = load_or_warn(model_path, layout) if model_path is not None else (None, "")
     warm_up(model)
     _WORKER_PLANNER = auto_planner(model)
+    # What the process holds once warm (modules, the model, numba's kernels: ~140,000 objects) is kept out of the
+    # collector's scans, as the service's own start-up does (``service.app``): a full collection of them costs ~90 ms
+    # of CPU, which would land in whichever plan it came in.
+    gc.collect()
+    gc.freeze()
 
 
 class Timed(NamedTuple):

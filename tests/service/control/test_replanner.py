@@ -1,6 +1,7 @@
 """The replanner's record of plan jobs (SPADER_PLAN_RECORD): what the cell planned, replayed offline."""
 
 import asyncio
+import gc
 import multiprocessing
 import os
 import signal
@@ -66,6 +67,7 @@ def test_the_planner_process_runs_at_the_niceness_asked_for_and_plans_whole_arm(
         try:
             await process.start()
             niceness = await process.call(os.nice, 0)
+            assert await process.call(gc.get_freeze_count) > 10_000  # its warm heap is out of the collector's scans
             before = time.perf_counter()
             result, seconds, cpu, began = await process.run(_job(0))
             assert cpu > 0.0 and seconds > 0.0 and before < began < time.perf_counter() - seconds
