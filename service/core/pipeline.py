@@ -5,7 +5,8 @@ learned waypoint proposer, passed in by the caller) and ``auto``, which tries di
 then mlp when a proposer is given, then search. Every candidate goes through the same
 realisation: a quintic trajectory through its waypoints, pruning of waypoints that are
 not needed, least-squares shortening, and continuous verification. Only a verified
-trajectory is ever returned.
+trajectory is ever returned. The model alone (``mlp`` forced), with no search behind it,
+tries its proposals once more with their waypoints moved within their cells (``core.refine``).
 
 Parts with known motion (``core.parts``) are verified in space and time: the trajectory keeps
 ``part_clearance`` from each at every instant. The lattice search, which knows no time, keeps
