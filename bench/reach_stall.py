@@ -3,12 +3,13 @@
 For a bench of the production operator (issue 34; the scenario's keypoints as played, no sensing
 noise), every ``STEP``: his envelope (the hand spheres), and for every straight leg between two
 goals of the task, ``LEG_SAMPLES`` points along it, the speed the monitor allows the tool there:
-the flange's separation less the update band, the benchmark's T_r and Z_d, and the human speed
-of the policy (the ISO 13855 constants, or the monitored one: the fastest keypoint's speed
-directed at the legs). The tool alone, so the separation is the largest the arm could have there, and
-the speed the most the monitor could allow. An instant is *stalled* when every leg has a point
-where that is under the creep speed: the arm, whatever goal it goes to and whatever the order,
-cannot go on straight past it until he has gone.
+the separation less the update band, the benchmark's T_r and Z_d, and the human speed of the
+policy (the ISO 13855 constants, or the monitored one: the fastest keypoint's speed directed at
+the legs). The tool's alone (the flange capsule: the largest separation the arm could have there,
+the speed the most the monitor could allow; ``leg_speeds`` also gives the whole arm's, as the
+monitor takes it, for ``bench.oracle``). An instant is *stalled* when every
+leg has a point where that is under the creep speed: the arm, whatever goal it goes to and
+whatever the order, cannot go on straight past it until he has gone.
 
 The estimate of the ratio to operator-absent: over each stalled stretch the arm can at most
 stand out the standing part of one move (its dwell and its start, the absent run's ``stand``),
@@ -29,12 +30,14 @@ from pathlib import Path
 import numpy as np
 
 from bench.doc import write_between
+from service.core import ik
+from service.core.arm import HOME_POSTURE, IK_TOLERANCE, _separations, elbow_postures
 from service.core.envelope import build_envelope
-from service.core.kinematics import LINK_RADII
+from service.core.kinematics import LINK_RADII, tool_position
 from service.core.ssm import CREEP_SPEED, allowed_speeds
 from service.core.trajectory import MAX_SPEED_CAP
 from service.settings import Settings
-from simulator.scenarios import COLLAB_SECONDS, production
+from simulator.scenarios import COLLAB_SECONDS, Scenario, production
 
 STEP = 0.05  # [s]
 LEG_SAMPLES = 9  # points along each leg [-]
@@ -84,23 +87,48 @@ class Stall:
     estimate: float  # of the ratio to operator-absent, at most [-]
 
 
-def progress(seconds: float, side: str, seed: int, measured: bool, floor: Floor = Floor(),
-             settings: Settings | None = None) -> np.ndarray:
-    """Per ``STEP`` of the bench's run: the best rate [0, 1] of progress of any leg between the task's goals.
+def leg_joints(points: np.ndarray) -> np.ndarray:
+    """The arm along every leg's points (legs, samples, 3) [m] in each elbow posture: (postures, legs, samples, 7).
 
-    A leg's rate: its time at the speed cap over its time at the speeds the monitor allows along it
-    (0 where that is under the creep speed anywhere).
+    Each leg solved point by point from its first goal (itself solved from ``HOME_POSTURE``), the posture
+    held along it; a point the IK cannot reach within ``IK_TOLERANCE`` is nan (that posture cannot take
+    the leg).
+    """
+    ends = elbow_postures()
+    out = np.full((len(ends), *points.shape[:2], 7), np.nan)
+    for m, posture in enumerate(ends):
+        for leg in range(points.shape[0]):
+            seed, _ = ik.solve(points[leg, 0], HOME_POSTURE, posture)
+            q, _ = ik.solve_path(points[leg], seed, np.tile(posture, (points.shape[1], 1)))
+            err = np.linalg.norm(tool_position(q) - points[leg], axis=1)
+            out[m, leg] = np.where((err <= IK_TOLERANCE)[:, None], q, np.nan)
+    return out
+
+
+def legs_of(goals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every straight leg between two of ``goals`` (n, 3) [m]: the pairs (i, j), i < j, their points
+    (legs, ``LEG_SAMPLES``, 3) from goal i to goal j, and their lengths [m]."""
+    i, j = np.triu_indices(len(goals), k=1)
+    u = np.linspace(0.0, 1.0, LEG_SAMPLES)
+    points = goals[i][:, None] + u[None, :, None] * (goals[j] - goals[i])[:, None]
+    return np.stack([i, j], axis=1), points, np.linalg.norm(goals[j] - goals[i], axis=1)
+
+
+def leg_speeds(sc: Scenario, points: np.ndarray, seconds: float, measured: bool, floor: Floor = Floor(),
+               settings: Settings | None = None, whole_arm: bool = False, dtype: type = np.float64) -> np.ndarray:
+    """The tool speed the monitor allows at each of ``points`` (legs, samples, 3) every ``STEP`` of ``sc``'s
+    operator (``STEP``s, legs, samples) [m/s], at most the speed cap.
+
+    ``whole_arm``: by the least separation of the moving links, the best of the elbow postures at each
+    point (a posture the IK cannot take the leg in counts as no way: 0); else by the tool's alone.
     """
     s = settings or Settings()
     p = s.ssm
-    sc = production(seed, side, seconds)
-    goals = np.array(sc.goals, float)
-    i, j = np.triu_indices(len(goals), k=1)
-    u = np.linspace(0.0, 1.0, LEG_SAMPLES)
-    points = (goals[i][:, None] + u[None, :, None] * (goals[j] - goals[i])[:, None]).reshape(-1, 3)
-    length = np.linalg.norm(goals[j] - goals[i], axis=1)
+    joints = leg_joints(points) if whole_arm else None
+    reached = None if joints is None else ~np.isnan(joints[..., 0])  # (postures, legs, samples)
+    flat = None if joints is None else np.nan_to_num(joints).reshape(-1, 7)
     times = np.arange(0.0, seconds, STEP)
-    out = np.ones(len(times))
+    out = np.full((len(times), *points.shape[:2]), MAX_SPEED_CAP, dtype=dtype)
     previous = None
     for n, t in enumerate(times):
         pose = sc.human_at(float(t))
@@ -108,20 +136,40 @@ def progress(seconds: float, side: str, seed: int, measured: bool, floor: Floor 
             previous = None
             continue
         env = build_envelope(pose, hand_radius=s.hand_radius)
-        d = np.asarray(env.distance(points), float) - float(LINK_RADII[-1])
+        if flat is None:
+            near = points.reshape(-1, 3)
+            d = np.asarray(env.distance(near), float) - float(LINK_RADII[-1])
+        else:
+            d, near, _ = _separations(flat, env)
         if measured and previous is not None:  # the monitor's: the fastest keypoint's speed directed at the arm
-            speed = float(np.max(_directed_speed(pose, previous, points)))
+            speed = float(np.max(_directed_speed(pose, previous, near)))
             band = (speed + p.human_acceleration * floor.update_interval) * floor.update_interval
             v = allowed_speeds(d - band, floor.reaction_time, s.sensing_uncertainty, p, measured_speed=speed)
         else:
             v = allowed_speeds(d - p.human_speed_near * floor.update_interval, floor.reaction_time,
                                s.sensing_uncertainty, p)
-        v = np.minimum(v.reshape(len(i), LEG_SAMPLES), MAX_SPEED_CAP)
-        with np.errstate(divide="ignore"):
-            slowed = np.where(np.any(v < CREEP_SPEED, axis=1), np.inf, np.mean(1.0 / v, axis=1)) * length
-        out[n] = float(np.max(length / MAX_SPEED_CAP / slowed))
+        v = np.minimum(v, MAX_SPEED_CAP)
+        if reached is None:
+            out[n] = v.reshape(points.shape[:2])
+        else:
+            out[n] = np.max(np.where(reached, v.reshape(reached.shape), 0.0), axis=0)
         previous = pose
     return out
+
+
+def progress(seconds: float, side: str, seed: int, measured: bool, floor: Floor = Floor(),
+             settings: Settings | None = None) -> np.ndarray:
+    """Per ``STEP`` of the bench's run: the best rate [0, 1] of progress of any leg between the task's goals.
+
+    A leg's rate: its time at the speed cap over its time at the speeds the monitor allows along it
+    (0 where that is under the creep speed anywhere), the tool alone's.
+    """
+    sc = production(seed, side, seconds)
+    _, points, length = legs_of(np.array(sc.goals, float))
+    v = leg_speeds(sc, points, seconds, measured, floor, settings)
+    with np.errstate(divide="ignore"):
+        slowed = np.where(np.any(v < CREEP_SPEED, axis=2), np.inf, np.mean(1.0 / v, axis=2)) * length
+    return np.asarray(np.max(length / MAX_SPEED_CAP / slowed, axis=1))
 
 
 def _directed_speed(pose: dict, previous: dict, points: np.ndarray) -> np.ndarray:

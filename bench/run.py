@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench import collab, headline, labelling, parts, reach_stall, reaction
+from bench import collab, headline, labelling, oracle, parts, reach_stall, reaction
 from bench.ompl_compare import compare_in_subprocess as compare_ompl
 from bench.ruckig_compare import compare as compare_ruckig
 from bench.soak import BEGIN as SOAK_BEGIN
@@ -283,6 +283,9 @@ def main(argv: list[str] | None = None) -> int:
         floor = reach_stall.Floor.from_collab(results.get("production", {}))  # what no choice wins back
         lines = reach_stall.section(reach_stall.measure(a.collab_seconds, floor=floor), a.collab_seconds, floor)
         reach_stall.write_section(a.out, lines)
+        print("\n".join(lines))
+        lines = oracle.section(oracle.measure(a.collab_seconds, floor=floor), a.collab_seconds, floor)  # knowing him
+        oracle.write_section(a.out, lines)
         print("\n".join(lines))
     if a.parts_seconds > 0:  # production with the conveyor, pick and place, beside the baseline (bench.parts)
         lines = parts.section(parts.measure(a.parts_seconds), a.parts_seconds)
