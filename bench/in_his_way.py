@@ -28,7 +28,7 @@ from service.core.kinematics import LINK_RADII
 from service.settings import Settings
 from simulator.operator import load as load_operator
 from simulator.record import load as record_rows
-from simulator.scenarios import production
+from simulator.scenarios import COLLAB_DWELL, production
 
 STEP = 0.05  # [s]
 MARGIN = 0.05  # a wrist this near the fixture's box is in it [m]
@@ -81,7 +81,7 @@ def measure_run(run_dir: Path, t0: float, fixture: tuple[np.ndarray, np.ndarray]
                   if any(float(env.distance(g)) - float(LINK_RADII[-1]) < IN_WAY for env in envelopes)}
     goal_of = np.full(len(times), -1)
     for move in report.get("moves", []):
-        span = (times >= move["sent"] - t0) & (times < move["ended"] - t0 + report.get("dwell", 0.5))
+        span = (times >= move["sent"] - t0) & (times < move["ended"] - t0 + COLLAB_DWELL)
         goal_of[span] = move["goal_index"]
     out = ~inside & (upcoming < len(envelopes))  # out of the fixture, with a reach to come
     on_fixture = np.isin(goal_of, sorted(at_fixture))

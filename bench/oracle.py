@@ -25,7 +25,6 @@ pending) keeps the earliest time each state is reached after each move.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 from collections.abc import Callable
@@ -38,7 +37,7 @@ from numba import njit
 from tqdm import tqdm
 
 from bench.doc import write_between
-from bench.reach_stall import STEP, VARIANTS, Floor, leg_speeds
+from bench.reach_stall import STEP, VARIANTS, Floor, add_bench_arguments, bench_arguments, leg_speeds
 from service.core.choice import time_bound
 from service.core.pipeline import PlanProblem
 from service.core.ssm import CREEP_SPEED
@@ -309,16 +308,10 @@ def write_section(doc: Path, lines: list[str]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--variants", default=",".join(f"{s}:{n}" for s, n in VARIANTS), help="side:seed,...")
-    ap.add_argument("--seconds", type=float, default=COLLAB_SECONDS)
-    ap.add_argument("--doc", type=Path, help="write the section into this markdown file")
+    add_bench_arguments(ap)
     ap.add_argument("--kinds", default=",".join(KINDS), help="production, stress")
-    ap.add_argument("--collab", type=Path, help="bench.collab's collab.json: T_r and the band from its production runs")
     args = ap.parse_args(argv)
-    variants = tuple((v.split(":")[0], int(v.split(":")[1])) for v in args.variants.split(","))
-    floor = Floor()
-    if args.collab is not None:
-        floor = Floor.from_collab(json.loads(args.collab.read_text())["results"].get("production", {}))
+    variants, floor = bench_arguments(args)
     lines = section(measure(args.seconds, variants, floor, tuple(args.kinds.split(","))), args.seconds, floor)
     if args.doc is not None:
         write_section(args.doc, lines)

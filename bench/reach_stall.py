@@ -229,23 +229,35 @@ def write_section(doc: Path, lines: list[str]) -> None:
     write_between(doc, BEGIN, END, "\n".join(lines) + "\n")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_bench_arguments(ap: argparse.ArgumentParser) -> None:
+    """The benches, the run's length, the doc to write and the collaborative runs to take the floor from."""
     ap.add_argument("--variants", default=",".join(f"{s}:{n}" for s, n in VARIANTS), help="side:seed,...")
     ap.add_argument("--seconds", type=float, default=COLLAB_SECONDS)
     ap.add_argument("--doc", type=Path, help="write the section into this markdown file")
     ap.add_argument("--collab", type=Path, help="bench.collab's collab.json: T_r, the band and the standing time "
                     "from its production runs (default: those of the make bench of 2026-12-24)")
-    args = ap.parse_args(argv)
+
+
+def bench_arguments(args: argparse.Namespace) -> tuple[tuple[tuple[str, int], ...], Floor]:
+    """The benches (side, seed) and the floor that ``add_bench_arguments``'s options name."""
     variants = tuple((v.split(":")[0], int(v.split(":")[1])) for v in args.variants.split(","))
     floor = Floor()
     if args.collab is not None:
         floor = Floor.from_collab(json.loads(args.collab.read_text())["results"].get("production", {}))
+    return variants, floor
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_bench_arguments(ap)
+    args = ap.parse_args(argv)
+    variants, floor = bench_arguments(args)
     lines = section(measure(args.seconds, variants, floor), args.seconds, floor)
     if args.doc is not None:
         write_section(args.doc, lines)
     print("\n".join(lines))
     return 0
+
 
 
 if __name__ == "__main__":
